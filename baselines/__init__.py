@@ -1,0 +1,1 @@
+"""Baseline controllers compared with HDAO (installed as ``auvctl.baselines``)."""

@@ -1,0 +1,72 @@
+"""The ``auvctl`` command line.
+
+Subcommands are found by name in :data:`COMMANDS` and imported only when used, so
+``auvctl --help`` stays fast and the core never imports the controllers or the
+harness.  User mistakes end with one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+
+from auvctl.errors import UserError
+
+#: name -> (help line, "module:function" that adds the subcommand's arguments and
+#: returns the function that runs it)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "simulate": ("open-loop simulation with constant inputs, written as CSV",
+                 "auvctl.commands.simulate:register"),
+    "params": ("list the model parameters with units and sources",
+               "auvctl.commands.params:register"),
+    "bench": ("print performance figures (sim, ...)", "auvctl.commands.bench:register"),
+    "demo": ("built-in demo: REMUS 100 turning circles, CSV and a figure",
+             "auvctl.commands.demo:register"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage block
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> tuple[
+    argparse.ArgumentParser, dict[str, Callable[[argparse.Namespace], int]]
+]:
+    """The top-level parser and the run function of each subcommand."""
+    from auvctl import __version__
+
+    parser = _Parser(prog="auvctl", description="auvctl: compare AUV controllers on 3D "
+                     "dynamic obstacle avoidance in ocean currents.")
+    parser.add_argument("--version", action="version", version=f"auvctl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    runners: dict[str, Callable[[argparse.Namespace], int]] = {}
+    for name, (help_line, target) in COMMANDS.items():
+        sp = sub.add_parser(name, help=help_line, description=help_line)
+        mod, func = target.split(":")
+        runners[name] = getattr(importlib.import_module(mod), func)(sp)
+    return parser, runners
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``auvctl`` console script; returns the exit code."""
+    parser, runners = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(runners[args.command](args) or 0)
+    except UserError as exc:
+        sys.stderr.write(f"auvctl {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"auvctl {args.command}: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

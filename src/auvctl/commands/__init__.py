@@ -1,0 +1,1 @@
+"""One module per ``auvctl`` subcommand (argument set-up and run function)."""

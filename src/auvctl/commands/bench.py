@@ -1,0 +1,39 @@
+"""``auvctl bench TARGET``: performance figures, for people or (``--json``) scripts.
+
+Targets are looked up by name in :data:`TARGETS` ("module:function") and imported
+lazily; later subsystems (env, mpc, train) add theirs here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+from collections.abc import Callable
+from typing import Any
+
+from auvctl.errors import UserError
+
+#: name -> "module:function"; the function takes the parsed args and returns
+#: (JSON-able result dict, text for people)
+TARGETS: dict[str, str] = {
+    "sim": "auvctl.sim.bench:bench_sim",
+}
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("target", help=f"what to measure: {', '.join(TARGETS)}")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    target = TARGETS.get(args.target)
+    if target is None:
+        raise UserError(f"unknown bench target {args.target!r}; choose from {', '.join(TARGETS)}")
+    mod, func = target.split(":")
+    result: dict[str, Any]
+    result, text = getattr(importlib.import_module(mod), func)(args)
+    print(json.dumps(result) if args.json else text)
+    return 0

@@ -1,0 +1,343 @@
+"""Compile a CasADi Function to C once, cache the shared library by content hash.
+
+The generated C comes from the same symbolic expressions as everything else, so the
+simulator has no hand-written copy of the dynamics.  A small C driver loops over a
+batch of vehicles and checks each result for numerical failure.
+
+Cache folder: ``$AUVCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/auvctl`` (default
+``~/.cache/auvctl``).  Compilation is atomic (build to a temporary name, then
+rename), so parallel worker processes can share the cache.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from auvctl.sim import blockgen
+
+CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+
+# status codes written by the driver, one int per vehicle
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_RUNAWAY = 2
+STATUS_ATTITUDE = 3
+STATUS_TEXT = {
+    STATUS_OK: "ok",
+    STATUS_NONFINITE: "non-finite state (NaN or inf)",
+    STATUS_RUNAWAY: "runaway state (speed or angular rate beyond physical bounds)",
+    STATUS_ATTITUDE: "pitch near +-90 deg (Euler-angle singularity)",
+}
+
+_DRIVER = r"""
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* finite test on the bit pattern: immune to -ffinite-math-only */
+static inline int auvctl_finite(double v) {
+  uint64_t b; memcpy(&b, &v, sizeof b);
+  return (b & 0x7ff0000000000000ULL) != 0x7ff0000000000000ULL;
+}
+
+/* Batch driver: one call steps n vehicles. */
+CASADI_SYMBOL_EXPORT int auvctl_batch(
+    long long n, const double* x, const double* u, const double* uprev,
+    const double* vc, long long vc_stride, double dt,
+    double* xout, double* uout, int* status,
+    double speed_max, double rate_max, double theta_max) {
+  const casadi_real* arg[@SZ_ARG@];
+  casadi_real* res[@SZ_RES@];
+  casadi_int iw[@SZ_IW@ + 1];
+  casadi_real w[@SZ_W@ + 1];
+  int nfail = 0;
+  for (long long i = 0; i < n; ++i) {
+    arg[0] = x + 12 * i;
+    arg[1] = u + 3 * i;
+    arg[2] = uprev + 3 * i;
+    arg[3] = vc + vc_stride * i;
+    arg[4] = &dt;
+    res[0] = xout + 12 * i;
+    res[1] = uout + 3 * i;
+    @FNAME@(arg, res, iw, w, 0);
+    const double* s = xout + 12 * i;
+    int st = 0;
+    for (int k = 0; k < 12; ++k) {
+      if (!auvctl_finite(s[k])) { st = 1; break; }
+    }
+    if (st == 0) {
+      double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
+      double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
+      wr = wr > fabs(s[11]) ? wr : fabs(s[11]);
+      if (sp > speed_max || wr > rate_max) st = 2;
+      else if (fabs(s[4]) > theta_max) st = 3;
+    }
+    status[i] = st;
+    nfail += (st != 0);
+  }
+  return nfail;
+}
+"""
+
+
+def cache_dir() -> Path:
+    """The folder where compiled libraries are cached."""
+    env = os.environ.get("AUVCTL_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "auvctl"
+
+
+def find_compiler() -> str | None:
+    """Path of a C compiler (``$CC``, gcc, cc or clang), or None."""
+    for cand in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    return None
+
+
+_PACKED = r"""
+/* One-pointer entry point: cheaper to call from Python than 13 arguments. */
+typedef struct {
+  long long n; const double* x; const double* u; const double* uprev;
+  const double* vc; long long vc_stride; double dt;
+  double* xout; double* uout; int* status;
+  double speed_max; double rate_max; double theta_max;
+} auvctl_args;
+
+CASADI_SYMBOL_EXPORT int auvctl_run(const auvctl_args* a) {
+  return auvctl_batch(a->n, a->x, a->u, a->uprev, a->vc, a->vc_stride, a->dt,
+                      a->xout, a->uout, a->status, a->speed_max, a->rate_max, a->theta_max);
+}
+"""
+
+
+class BatchArgs(ctypes.Structure):
+    """Mirror of the C ``auvctl_args`` struct."""
+
+    _fields_ = [
+        ("n", ctypes.c_longlong), ("x", ctypes.c_void_p), ("u", ctypes.c_void_p),
+        ("uprev", ctypes.c_void_p), ("vc", ctypes.c_void_p), ("vc_stride", ctypes.c_longlong),
+        ("dt", ctypes.c_double), ("xout", ctypes.c_void_p), ("uout", ctypes.c_void_p),
+        ("status", ctypes.c_void_p), ("speed_max", ctypes.c_double),
+        ("rate_max", ctypes.c_double), ("theta_max", ctypes.c_double),
+    ]
+
+
+_SIMD_PRELUDE = r"""
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+#define CASADI_SYMBOL_EXPORT __attribute__((visibility("default")))
+/* glibc's vector math library (libmvec) variants, declared without -ffast-math */
+double sin(double) __attribute__((simd("notinbranch")));
+double cos(double) __attribute__((simd("notinbranch")));
+#define AUVCTL_LANES @LANES@
+"""
+
+_SIMD_DRIVER = r"""
+static inline int auvctl_finite(double v) {
+  uint64_t b; memcpy(&b, &v, sizeof b);
+  return (b & 0x7ff0000000000000ULL) != 0x7ff0000000000000ULL;
+}
+
+CASADI_SYMBOL_EXPORT int auvctl_batch(
+    long long n, const double* x, const double* u, const double* uprev,
+    const double* vc, long long vc_stride, double dt,
+    double* xout, double* uout, int* status,
+    double speed_max, double rate_max, double theta_max) {
+  enum { L = AUVCTL_LANES };
+  const double* in[5];
+  double* out[2];
+  double vcb[3 * L];
+  in[4] = &dt;
+  if (vc_stride == 0)
+    for (int b = 0; b < L; ++b) memcpy(vcb + 3 * b, vc, 3 * sizeof(double));
+  long long nfull = n / L * L;
+  for (long long i = 0; i < nfull; i += L) {
+    in[0] = x + 12 * i; in[1] = u + 3 * i; in[2] = uprev + 3 * i;
+    in[3] = vc_stride == 0 ? vcb : vc + 3 * i;
+    out[0] = xout + 12 * i; out[1] = uout + 3 * i;
+    auvctl_kernel(in, out);
+  }
+  if (nfull < n) { /* tail: pad a block by repeating the last vehicle */
+    double xb[12 * L], ub[3 * L], upb[3 * L], vct[3 * L], xob[12 * L], uob[3 * L];
+    for (int b = 0; b < L; ++b) {
+      long long src = nfull + b < n ? nfull + b : n - 1;
+      memcpy(xb + 12 * b, x + 12 * src, 12 * sizeof(double));
+      memcpy(ub + 3 * b, u + 3 * src, 3 * sizeof(double));
+      memcpy(upb + 3 * b, uprev + 3 * src, 3 * sizeof(double));
+      memcpy(vct + 3 * b, vc_stride == 0 ? vc : vc + 3 * src, 3 * sizeof(double));
+    }
+    in[0] = xb; in[1] = ub; in[2] = upb; in[3] = vct;
+    out[0] = xob; out[1] = uob;
+    auvctl_kernel(in, out);
+    long long r = n - nfull;
+    memcpy(xout + 12 * nfull, xob, 12 * r * sizeof(double));
+    memcpy(uout + 3 * nfull, uob, 3 * r * sizeof(double));
+  }
+  int nfail = 0;
+  for (long long i = 0; i < n; ++i) {
+    const double* s = xout + 12 * i;
+    int st = 0;
+    for (int k = 0; k < 12; ++k) {
+      if (!auvctl_finite(s[k])) { st = 1; break; }
+    }
+    if (st == 0) {
+      double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
+      double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
+      wr = wr > fabs(s[11]) ? wr : fabs(s[11]);
+      if (sp > speed_max || wr > rate_max) st = 2;
+      else if (fabs(s[4]) > theta_max) st = 3;
+    }
+    status[i] = st;
+    nfail += (st != 0);
+  }
+  return nfail;
+}
+"""
+
+
+def generate_simd_source(fn: ca.Function) -> str:
+    """Block-SIMD C source of a 5-input, 2-output sim step plus the batch driver."""
+    kernel = blockgen.block_kernel(fn, "auvctl_kernel", [12, 3, 3, 3, 0, 12, 3])
+    return _SIMD_PRELUDE.replace("@LANES@", str(blockgen.LANES)) + kernel + _SIMD_DRIVER + _PACKED
+
+
+def generate_source(fn: ca.Function) -> str:
+    """C source of ``fn`` (a 5-input, 2-output sim step) plus the batch driver."""
+    with tempfile.TemporaryDirectory() as tmp:
+        name = f"{fn.name()}.c"
+        cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double"})
+        cg.add(fn)
+        cg.generate(tmp + os.sep)
+        src = Path(tmp, name).read_text()
+    driver = (
+        _DRIVER.replace("@SZ_ARG@", str(max(fn.sz_arg(), 1)))
+        .replace("@SZ_RES@", str(max(fn.sz_res(), 1)))
+        .replace("@SZ_IW@", str(fn.sz_iw()))
+        .replace("@SZ_W@", str(fn.sz_w()))
+        .replace("@FNAME@", fn.name())
+    )
+    return src + driver + _PACKED
+
+
+class CompileError(RuntimeError):
+    """The C compiler failed or is missing."""
+
+
+def _simd_flags() -> tuple[str, ...] | None:
+    if platform.machine() in ("x86_64", "AMD64"):
+        return ("-O3", "-march=native", "-mprefer-vector-width=256", "-fno-math-errno",
+                "-fopenmp-simd", "-fPIC", "-shared")
+    if platform.machine() in ("aarch64", "arm64"):
+        return ("-O3", "-mcpu=native", "-fno-math-errno", "-fopenmp-simd", "-fPIC", "-shared")
+    return None
+
+
+def _cpu_fingerprint() -> str:
+    """Identifies the instruction set a ``-march=native`` build targets."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("flags", "Features")):
+                    return line.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _build(src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib: Path) -> None:
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_c = tempfile.mkstemp(suffix=".c", dir=lib.parent)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(src)
+    tmp_so = tmp_c[:-2] + ".so"
+    try:
+        proc = subprocess.run([cc, *flags, "-o", tmp_so, tmp_c, *libs],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CompileError(f"C compilation failed: {proc.stderr.strip()[:500]}")
+        os.replace(tmp_so, lib)  # atomic: concurrent builders race harmlessly
+    finally:
+        for f in (tmp_c, tmp_so):
+            if os.path.exists(f):
+                os.remove(f)
+
+
+def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
+    """Compile ``fn`` with its batch driver, or reuse the cached build.
+
+    ``variant``: ``"simd"`` (block-SIMD printer, libmvec), ``"scalar"`` (CasADi's own C
+    generator) or ``"auto"`` (SIMD where it builds, else scalar; ``$AUVCTL_CODEGEN``
+    overrides).  Returns (library path, variant built).
+    """
+    cc = find_compiler()
+    if cc is None:
+        raise CompileError("no C compiler found (set CC or install gcc)")
+    variant = os.environ.get("AUVCTL_CODEGEN", variant) if variant == "auto" else variant
+    if variant not in ("auto", "simd", "scalar"):
+        raise ValueError(f"unknown code-generation variant {variant!r} (simd, scalar or auto)")
+    out_dir = cache_dir() / "codegen"
+    errors: list[str] = []
+    candidates = ["simd", "scalar"] if variant == "auto" else [variant]
+    for cand in candidates:
+        if cand == "simd":
+            flags = _simd_flags()
+            if flags is None:
+                errors.append("simd: no SIMD flags for this machine")
+                continue
+            try:
+                src = generate_simd_source(fn)
+            except blockgen.UnsupportedOp as exc:
+                errors.append(f"simd: {exc}")
+                continue
+            libs: tuple[str, ...] = ("-lmvec", "-lm")
+            extra = _cpu_fingerprint()
+        else:
+            src, flags, libs, extra = generate_source(fn), CFLAGS, ("-lm",), ""
+        key = hashlib.sha256("\n".join(
+            [src, cc, " ".join(flags), " ".join(libs), ca.__version__, extra]).encode()
+        ).hexdigest()[:20]
+        lib = out_dir / f"{fn.name()}_{cand}_{key}.so"
+        failed = lib.with_suffix(".failed")
+        if lib.exists():
+            return lib, cand
+        if failed.exists() and variant == "auto":
+            errors.append(f"{cand}: failed before ({failed})")
+            continue
+        try:
+            _build(src, cc, flags, libs, lib)
+            return lib, cand
+        except CompileError as exc:
+            errors.append(f"{cand}: {exc}")
+            if variant == "auto":
+                out_dir.mkdir(parents=True, exist_ok=True)
+                failed.write_text(str(exc))
+    raise CompileError("; ".join(errors))
+
+
+def load_batch_function(lib: Path) -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr]:  # type: ignore[name-defined]
+    """The ``auvctl_batch`` driver (13 arguments) and ``auvctl_run`` (one
+    :class:`BatchArgs` pointer) of a compiled library, with ctypes signatures."""
+    dll = ctypes.CDLL(str(lib))
+    fn = dll.auvctl_batch
+    vp, ll, d = ctypes.c_void_p, ctypes.c_longlong, ctypes.c_double
+    fn.argtypes = [ll, vp, vp, vp, vp, ll, d, vp, vp, vp, d, d, d]
+    fn.restype = ctypes.c_int
+    run = dll.auvctl_run
+    run.argtypes = [ctypes.POINTER(BatchArgs)]
+    run.restype = ctypes.c_int
+    fn._auvctl_dll = dll  # keep the library alive
+    run._auvctl_dll = dll
+    return fn, run

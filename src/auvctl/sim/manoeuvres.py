@@ -1,0 +1,47 @@
+"""Standard open-loop manoeuvres on the shared model (turning circle)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvctl.model import AUVModel, initial_state
+from auvctl.sim.simulator import Simulator
+
+
+@dataclass(frozen=True)
+class TurningCircle:
+    """Result of a constant-rudder turn: time series and steady-state figures."""
+
+    t: np.ndarray  # (K,) s
+    x: np.ndarray  # (K, 12) state
+    yaw_rate_deg_s: float  # steady yaw rate (deg/s), negative = to port
+    roll_deg: float  # steady roll angle (deg)
+    diameter_m: float  # turning diameter from the steady speed and yaw rate (m)
+    speed_m_s: float  # steady surge speed (m/s)
+
+
+def turning_circle(model: AUVModel, rudder_deg: float, thrust: float = 3.86, u0: float = 1.54,
+                   duration: float = 60.0, dt: float = 0.1, stern_deg: float = 0.0
+                   ) -> TurningCircle:
+    """Constant thrust (N) and rudder (deg) from a straight run at u0 (m/s); the last
+    10 s average gives the steady figures."""
+    sim = Simulator(model, n=1, dt=dt)
+    u = np.array([thrust, math.radians(rudder_deg), math.radians(stern_deg)])
+    sim.reset(initial_state(u0=u0), u0=u)
+    n = round(duration / dt)
+    xs = np.empty((n + 1, 12))
+    xs[0] = sim.x[0]
+    for k in range(1, n + 1):
+        x, _ = sim.step(u)
+        xs[k] = x[0]
+    tail = xs[-round(10.0 / dt):]
+    r = float(np.mean(tail[:, 11]))
+    speed = float(np.mean(np.linalg.norm(tail[:, 6:8], axis=1)))
+    return TurningCircle(
+        t=np.arange(n + 1) * dt, x=xs, yaw_rate_deg_s=math.degrees(r),
+        roll_deg=math.degrees(float(np.mean(tail[:, 3]))),
+        diameter_m=2 * speed / abs(r) if r != 0 else math.inf, speed_m_s=speed,
+    )
