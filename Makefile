@@ -26,6 +26,7 @@ $(STAMP): pyproject.toml constraints.txt
 
 lint: setup
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 test: setup lint
 	$(VENV)/bin/pytest

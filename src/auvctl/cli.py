@@ -17,13 +17,19 @@ from auvctl.errors import UserError
 #: name -> (help line, "module:function" that adds the subcommand's arguments and
 #: returns the function that runs it)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "simulate": ("open-loop simulation with constant inputs, written as CSV",
-                 "auvctl.commands.simulate:register"),
-    "params": ("list the model parameters with units and sources",
-               "auvctl.commands.params:register"),
+    "simulate": (
+        "open-loop simulation with constant inputs, written as CSV",
+        "auvctl.commands.simulate:register",
+    ),
+    "params": (
+        "list the model parameters with units and sources",
+        "auvctl.commands.params:register",
+    ),
     "bench": ("print performance figures (sim, ...)", "auvctl.commands.bench:register"),
-    "demo": ("built-in demo: REMUS 100 turning circles, CSV and a figure",
-             "auvctl.commands.demo:register"),
+    "demo": (
+        "built-in demo: REMUS 100 turning circles, CSV and a figure",
+        "auvctl.commands.demo:register",
+    ),
 }
 
 
@@ -39,8 +45,11 @@ def build_parser() -> tuple[
     """The top-level parser and the run function of each subcommand."""
     from auvctl import __version__
 
-    parser = _Parser(prog="auvctl", description="auvctl: compare AUV controllers on 3D "
-                     "dynamic obstacle avoidance in ocean currents.")
+    parser = _Parser(
+        prog="auvctl",
+        description="auvctl: compare AUV controllers on 3D "
+        "dynamic obstacle avoidance in ocean currents.",
+    )
     parser.add_argument("--version", action="version", version=f"auvctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     runners: dict[str, Callable[[argparse.Namespace], int]] = {}

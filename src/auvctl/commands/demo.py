@@ -36,9 +36,11 @@ def run(args: argparse.Namespace) -> int:
     print("REMUS 100 turning circles (W = B, thrust 3.86 N, u0 = 1.54 m/s, 60 s)")
     for rudder in (4.0, 10.0, -10.0):
         tc = turning_circle(model, rudder)
-        print(f"  rudder {rudder:+5.1f} deg: yaw rate {tc.yaw_rate_deg_s:+6.2f} deg/s, "
-              f"diameter {tc.diameter_m:5.1f} m, roll {tc.roll_deg:+5.2f} deg, "
-              f"speed {tc.speed_m_s:4.2f} m/s")
+        print(
+            f"  rudder {rudder:+5.1f} deg: yaw rate {tc.yaw_rate_deg_s:+6.2f} deg/s, "
+            f"diameter {tc.diameter_m:5.1f} m, roll {tc.roll_deg:+5.2f} deg, "
+            f"speed {tc.speed_m_s:4.2f} m/s"
+        )
         ax.plot(tc.x[:, 1], tc.x[:, 0], label=f"rudder {rudder:+.0f} deg")
         rows.append([rudder, tc.yaw_rate_deg_s, tc.diameter_m, tc.roll_deg, tc.speed_m_s])
     ax.set_xlabel("East y (m)")
@@ -49,7 +51,13 @@ def run(args: argparse.Namespace) -> int:
     fig.tight_layout()
     for ext in ("png", "pdf"):
         fig.savefig(out / f"turning_circles.{ext}", dpi=150)
-    np.savetxt(out / "turning_circles.csv", np.array(rows), delimiter=",", fmt="%.6g",
-               header="rudder_deg,yaw_rate_deg_s,diameter_m,roll_deg,speed_m_s", comments="")
+    np.savetxt(
+        out / "turning_circles.csv",
+        np.array(rows),
+        delimiter=",",
+        fmt="%.6g",
+        header="rudder_deg,yaw_rate_deg_s,diameter_m,roll_deg,speed_m_s",
+        comments="",
+    )
     print(f"wrote {out}/turning_circles.csv, .png, .pdf")
     return 0

@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("--json", action="store_true", help="one JSON object for scripts")
+    sp.add_argument("--markdown", action="store_true", help="a Markdown table (docs/model.md)")
     return run
 
 
@@ -16,9 +17,27 @@ def run(args: argparse.Namespace) -> int:
     from auvctl.model import REMUS100
 
     if args.json:
-        print(json.dumps({k: {"value": p.value, "unit": p.unit, "source": p.source,
-                              "description": p.description} for k, p in REMUS100.items()},
-                         indent=1))
+        print(
+            json.dumps(
+                {
+                    k: {
+                        "value": p.value,
+                        "unit": p.unit,
+                        "source": p.source,
+                        "description": p.description,
+                    }
+                    for k, p in REMUS100.items()
+                },
+                indent=1,
+            )
+        )
+        return 0
+    if args.markdown:
+        print("| symbol | value | unit | source | description |")
+        print("|---|---:|---|---|---|")
+        for k, p in REMUS100.items():
+            desc = p.description.replace("|", "\\|")
+            print(f"| `{k}` | {p.value:.6g} | {p.unit} | {p.source} | {desc} |")
         return 0
     w = max(len(k) for k in REMUS100)
     for k, p in REMUS100.items():

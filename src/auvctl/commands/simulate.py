@@ -16,15 +16,25 @@ COLUMNS = ("t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("--thrust", type=float, required=True, help="propeller thrust (N)")
-    sp.add_argument("--rudder", type=float, required=True,
-                    help="rudder angle (deg); positive turns to port")
-    sp.add_argument("--stern", type=float, required=True,
-                    help="stern-plane angle (deg); positive pitches the nose down")
+    sp.add_argument(
+        "--rudder", type=float, required=True, help="rudder angle (deg); positive turns to port"
+    )
+    sp.add_argument(
+        "--stern",
+        type=float,
+        required=True,
+        help="stern-plane angle (deg); positive pitches the nose down",
+    )
     sp.add_argument("--duration", type=float, required=True, help="simulated time (s)")
     sp.add_argument("--dt", type=float, default=0.1, help="output and integration step (s)")
     sp.add_argument("--u0", type=float, default=0.0, help="initial surge speed (m/s)")
-    sp.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="override a model parameter by its thesis symbol, e.g. B=299")
+    sp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a model parameter by its thesis symbol, e.g. B=299",
+    )
     sp.add_argument("--out", required=True, help="CSV file to write")
     return run
 
@@ -48,11 +58,15 @@ def run(args: argparse.Namespace) -> int:
     lim = math.degrees(params["delta_max"])
     for name in ("rudder", "stern"):
         if abs(getattr(args, name)) > lim + 1e-12:
-            raise UserError(f"--{name} {getattr(args, name):g} deg exceeds the fin limit of "
-                            f"+-{lim:.4g} deg (raise it with --set delta_max=RAD)")
+            raise UserError(
+                f"--{name} {getattr(args, name):g} deg exceeds the fin limit of "
+                f"+-{lim:.4g} deg (raise it with --set delta_max=RAD)"
+            )
     if not params["thrust_min"] <= args.thrust <= params["thrust_max"]:
-        raise UserError(f"--thrust {args.thrust:g} N is outside [{params['thrust_min']:g}, "
-                        f"{params['thrust_max']:g}] N (change with --set thrust_max=N)")
+        raise UserError(
+            f"--thrust {args.thrust:g} N is outside [{params['thrust_min']:g}, "
+            f"{params['thrust_max']:g}] N (change with --set thrust_max=N)"
+        )
     out = Path(args.out)
     if out.is_dir():
         raise UserError(f"--out {out} is a folder; give a file name such as run.csv")
@@ -73,13 +87,21 @@ def run(args: argparse.Namespace) -> int:
             k_end = k - 1
             import sys
 
-            sys.stderr.write(f"auvctl simulate: stopped at t = {k * args.dt:.3f} s: "
-                             f"{STATUS_TEXT[int(status[0])]}\n")
+            sys.stderr.write(
+                f"auvctl simulate: stopped at t = {k * args.dt:.3f} s: "
+                f"{STATUS_TEXT[int(status[0])]}\n"
+            )
             break
         rows[k, 0], rows[k, 1:] = round(k * args.dt, 9), x[0]
     try:
-        np.savetxt(out, rows[: k_end + 1], delimiter=",", header=",".join(COLUMNS),
-                   comments="", fmt="%.17g")
+        np.savetxt(
+            out,
+            rows[: k_end + 1],
+            delimiter=",",
+            header=",".join(COLUMNS),
+            comments="",
+            fmt="%.17g",
+        )
     except OSError as exc:
         raise UserError(f"cannot write {out}: {exc.strerror}") from None
     return 0 if k_end == n_steps else 1

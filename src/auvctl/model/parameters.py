@@ -76,8 +76,9 @@ REMUS100: Mapping[str, Param] = MappingProxyType(
         "N_rdot": _p(-4.88, "kg m^2/rad", "yaw added inertia"),
         # --- quadratic drag (Prestero Ch. 4 "Axial drag", "Crossflow drag", "Rolling drag") ---
         "X_uu": _p(-1.62, "kg/m", "axial drag X_{u|u|}"),
-        "Y_vv": _p(-1310.0, "kg/m",
-                   "crossflow drag Y_{v|v|} (as published: 10x Z_{w|w|}, see docs)"),
+        "Y_vv": _p(
+            -1310.0, "kg/m", "crossflow drag Y_{v|v|} (as published: 10x Z_{w|w|}, see docs)"
+        ),
         "Y_rr": _p(0.632, "kg m/rad^2", "crossflow drag Y_{r|r|}"),
         "Z_ww": _p(-131.0, "kg/m", "crossflow drag Z_{w|w|}"),
         "Z_qq": _p(-0.632, "kg m/rad^2", "crossflow drag Z_{q|q|}"),
@@ -130,7 +131,9 @@ REMUS100: Mapping[str, Param] = MappingProxyType(
             source="assumption",
         ),
         "thrust_min": _p(
-            0.0, "N", "minimum thrust (no reverse: REMUS propeller is not used astern)",
+            0.0,
+            "N",
+            "minimum thrust (no reverse: REMUS propeller is not used astern)",
             source="assumption",
         ),
         "thrust_max": _p(
@@ -141,9 +144,12 @@ REMUS100: Mapping[str, Param] = MappingProxyType(
             source="assumption",
         ),
         # --- environment ---
-        "rho": _p(1030.0, "kg/m^3",
-                  "sea-water density (for reference; the coefficients are dimensional)",
-                  source="standard sea water"),
+        "rho": _p(
+            1030.0,
+            "kg/m^3",
+            "sea-water density (for reference; the coefficients are dimensional)",
+            source="standard sea water",
+        ),
         "g": _p(9.81, "m/s^2", "gravitational acceleration", source="standard"),
     }
 )

@@ -38,8 +38,9 @@ NC = 3
 
 def rotation_body_to_ned(phi: ca.SX, theta: ca.SX, psi: ca.SX) -> ca.SX:
     """R_b^n(phi, theta, psi), ZYX convention: v_ned = R @ v_body."""
-    return _rotation(ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta),
-                     ca.sin(psi), ca.cos(psi))
+    return _rotation(
+        ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta), ca.sin(psi), ca.cos(psi)
+    )
 
 
 def euler_rate_matrix(phi: ca.SX, theta: ca.SX) -> ca.SX:
@@ -115,32 +116,50 @@ class AUVModel:
         self.u_sym = ca.SX.sym("u", NU)
         self.vc_sym = ca.SX.sym("v_c", NC)
         xdot = self._dynamics(self.x_sym, self.u_sym, self.vc_sym)
-        self.f = ca.Function("auv_f", [self.x_sym, self.u_sym, self.vc_sym], [xdot],
-                             ["x", "u", "v_c"], ["x_dot"])
+        self.f = ca.Function(
+            "auv_f", [self.x_sym, self.u_sym, self.vc_sym], [xdot], ["x", "u", "v_c"], ["x_dot"]
+        )
 
         dt = ca.SX.sym("dt")
         x_next = self._rk4(self.x_sym, self.u_sym, self.vc_sym, dt)
-        self.step = ca.Function("auv_step", [self.x_sym, self.u_sym, self.vc_sym, dt], [x_next],
-                                ["x", "u", "v_c", "dt"], ["x_next"])
+        self.step = ca.Function(
+            "auv_step",
+            [self.x_sym, self.u_sym, self.vc_sym, dt],
+            [x_next],
+            ["x", "u", "v_c", "dt"],
+            ["x_next"],
+        )
 
         u_prev = ca.SX.sym("u_prev", NU)
         u_app = self._actuate(self.u_sym, u_prev, dt)
-        self.actuate = ca.Function("auv_actuate", [self.u_sym, u_prev, dt], [u_app],
-                                   ["u_cmd", "u_prev", "dt"], ["u_applied"])
+        self.actuate = ca.Function(
+            "auv_actuate",
+            [self.u_sym, u_prev, dt],
+            [u_app],
+            ["u_cmd", "u_prev", "dt"],
+            ["u_applied"],
+        )
         x_next_sim = self._rk4(self.x_sym, u_app, self.vc_sym, dt)
         self.sim_step = ca.Function(
-            "auv_sim_step", [self.x_sym, self.u_sym, u_prev, self.vc_sym, dt], [x_next_sim, u_app],
-            ["x", "u_cmd", "u_prev", "v_c", "dt"], ["x_next", "u_applied"],
+            "auv_sim_step",
+            [self.x_sym, self.u_sym, u_prev, self.vc_sym, dt],
+            [x_next_sim, u_app],
+            ["x", "u_cmd", "u_prev", "v_c", "dt"],
+            ["x_next", "u_applied"],
         )
         self.f_jac = ca.Function(
-            "auv_f_jac", [self.x_sym, self.u_sym, self.vc_sym],
+            "auv_f_jac",
+            [self.x_sym, self.u_sym, self.vc_sym],
             [ca.jacobian(xdot, self.x_sym), ca.jacobian(xdot, self.u_sym)],
-            ["x", "u", "v_c"], ["A", "B"],
+            ["x", "u", "v_c"],
+            ["A", "B"],
         )
         self.step_jac = ca.Function(
-            "auv_step_jac", [self.x_sym, self.u_sym, self.vc_sym, dt],
+            "auv_step_jac",
+            [self.x_sym, self.u_sym, self.vc_sym, dt],
             [x_next, ca.jacobian(x_next, self.x_sym), ca.jacobian(x_next, self.u_sym)],
-            ["x", "u", "v_c", "dt"], ["x_next", "A_d", "B_d"],
+            ["x", "u", "v_c", "dt"],
+            ["x_next", "A_d", "B_d"],
         )
 
     # ------------------------------------------------------------------ limits
@@ -191,20 +210,39 @@ class AUVModel:
         )
         # hydrodynamics on the relative velocity
         hyd = ca.vertcat(
-            P["X_uu"] * ur * ca.fabs(ur) + P["X_wq"] * wr * q + P["X_qq"] * q * q
-            + P["X_vr"] * vr * r + P["X_rr"] * r * r,
-            P["Y_vv"] * vr * ca.fabs(vr) + P["Y_rr"] * r * ca.fabs(r) + P["Y_ur"] * ur * r
-            + P["Y_wp"] * wr * p + P["Y_pq"] * p * q + P["Y_uv"] * ur * vr
+            P["X_uu"] * ur * ca.fabs(ur)
+            + P["X_wq"] * wr * q
+            + P["X_qq"] * q * q
+            + P["X_vr"] * vr * r
+            + P["X_rr"] * r * r,
+            P["Y_vv"] * vr * ca.fabs(vr)
+            + P["Y_rr"] * r * ca.fabs(r)
+            + P["Y_ur"] * ur * r
+            + P["Y_wp"] * wr * p
+            + P["Y_pq"] * p * q
+            + P["Y_uv"] * ur * vr
             + P["Y_uudr"] * ur * ur * dr,
-            P["Z_ww"] * wr * ca.fabs(wr) + P["Z_qq"] * q * ca.fabs(q) + P["Z_uq"] * ur * q
-            + P["Z_vp"] * vr * p + P["Z_rp"] * r * p + P["Z_uw"] * ur * wr
+            P["Z_ww"] * wr * ca.fabs(wr)
+            + P["Z_qq"] * q * ca.fabs(q)
+            + P["Z_uq"] * ur * q
+            + P["Z_vp"] * vr * p
+            + P["Z_rp"] * r * p
+            + P["Z_uw"] * ur * wr
             + P["Z_uuds"] * ur * ur * ds,
             P["K_pp"] * p * ca.fabs(p),
-            P["M_ww"] * wr * ca.fabs(wr) + P["M_qq"] * q * ca.fabs(q) + P["M_uq"] * ur * q
-            + P["M_vp"] * vr * p + P["M_rp"] * r * p + P["M_uw"] * ur * wr
+            P["M_ww"] * wr * ca.fabs(wr)
+            + P["M_qq"] * q * ca.fabs(q)
+            + P["M_uq"] * ur * q
+            + P["M_vp"] * vr * p
+            + P["M_rp"] * r * p
+            + P["M_uw"] * ur * wr
             + P["M_uuds"] * ur * ur * ds,
-            P["N_vv"] * vr * ca.fabs(vr) + P["N_rr"] * r * ca.fabs(r) + P["N_ur"] * ur * r
-            + P["N_wp"] * wr * p + P["N_pq"] * p * q + P["N_uv"] * ur * vr
+            P["N_vv"] * vr * ca.fabs(vr)
+            + P["N_rr"] * r * ca.fabs(r)
+            + P["N_ur"] * ur * r
+            + P["N_wp"] * wr * p
+            + P["N_pq"] * p * q
+            + P["N_uv"] * ur * vr
             + P["N_uudr"] * ur * ur * dr,
         )
         # propulsion: thrust along x_b, roll torque proportional to thrust

@@ -3,6 +3,7 @@
 from auvctl.sim.codegen import STATUS_TEXT
 from auvctl.sim.simulator import (
     STATUS_ATTITUDE,
+    STATUS_BAD_INPUT,
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_RUNAWAY,
@@ -11,5 +12,14 @@ from auvctl.sim.simulator import (
     Simulator,
 )
 
-__all__ = ["STATUS_ATTITUDE", "STATUS_NONFINITE", "STATUS_OK", "STATUS_RUNAWAY", "STATUS_TEXT",
-           "BatchStepper", "HealthBounds", "Simulator"]
+__all__ = [
+    "STATUS_ATTITUDE",
+    "STATUS_BAD_INPUT",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_RUNAWAY",
+    "STATUS_TEXT",
+    "BatchStepper",
+    "HealthBounds",
+    "Simulator",
+]

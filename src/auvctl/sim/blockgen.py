@@ -85,7 +85,7 @@ def block_kernel(fn: ca.Function, name: str, strides: list[int]) -> str:
         f"static __attribute__((noinline)) void {name}(const double** in, double** out) {{",
         f"  double w[{fn.sz_w()}][{LANES}] __attribute__((aligned(64)));",
     ]
-    loop = f"  _Pragma(\"omp simd\") for (int b = 0; b < {LANES}; ++b) "
+    loop = f'  _Pragma("omp simd") for (int b = 0; b < {LANES}; ++b) '
     for k in range(fn.n_instructions()):
         op = fn.instruction_id(k)
         i_in = fn.instruction_input(k)

@@ -31,11 +31,13 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_RUNAWAY = 2
 STATUS_ATTITUDE = 3
+STATUS_BAD_INPUT = 4
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "non-finite state (NaN or inf)",
     STATUS_RUNAWAY: "runaway state (speed or angular rate beyond physical bounds)",
     STATUS_ATTITUDE: "pitch near +-90 deg (Euler-angle singularity)",
+    STATUS_BAD_INPUT: "non-finite input (command or current is NaN or inf)",
 }
 
 _DRIVER = r"""
@@ -73,6 +75,9 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
     int st = 0;
     for (int k = 0; k < 12; ++k) {
       if (!auvctl_finite(s[k])) { st = 1; break; }
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (!auvctl_finite(u[3 * i + k]) || !auvctl_finite(vc[vc_stride * i + k])) st = 4;
     }
     if (st == 0) {
       double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
@@ -126,11 +131,19 @@ class BatchArgs(ctypes.Structure):
     """Mirror of the C ``auvctl_args`` struct."""
 
     _fields_ = [
-        ("n", ctypes.c_longlong), ("x", ctypes.c_void_p), ("u", ctypes.c_void_p),
-        ("uprev", ctypes.c_void_p), ("vc", ctypes.c_void_p), ("vc_stride", ctypes.c_longlong),
-        ("dt", ctypes.c_double), ("xout", ctypes.c_void_p), ("uout", ctypes.c_void_p),
-        ("status", ctypes.c_void_p), ("speed_max", ctypes.c_double),
-        ("rate_max", ctypes.c_double), ("theta_max", ctypes.c_double),
+        ("n", ctypes.c_longlong),
+        ("x", ctypes.c_void_p),
+        ("u", ctypes.c_void_p),
+        ("uprev", ctypes.c_void_p),
+        ("vc", ctypes.c_void_p),
+        ("vc_stride", ctypes.c_longlong),
+        ("dt", ctypes.c_double),
+        ("xout", ctypes.c_void_p),
+        ("uout", ctypes.c_void_p),
+        ("status", ctypes.c_void_p),
+        ("speed_max", ctypes.c_double),
+        ("rate_max", ctypes.c_double),
+        ("theta_max", ctypes.c_double),
     ]
 
 
@@ -193,6 +206,9 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
     for (int k = 0; k < 12; ++k) {
       if (!auvctl_finite(s[k])) { st = 1; break; }
     }
+    for (int k = 0; k < 3; ++k) {
+      if (!auvctl_finite(u[3 * i + k]) || !auvctl_finite(vc[vc_stride * i + k])) st = 4;
+    }
     if (st == 0) {
       double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
       double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
@@ -238,8 +254,15 @@ class CompileError(RuntimeError):
 
 def _simd_flags() -> tuple[str, ...] | None:
     if platform.machine() in ("x86_64", "AMD64"):
-        return ("-O3", "-march=native", "-mprefer-vector-width=256", "-fno-math-errno",
-                "-fopenmp-simd", "-fPIC", "-shared")
+        return (
+            "-O3",
+            "-march=native",
+            "-mprefer-vector-width=256",
+            "-fno-math-errno",
+            "-fopenmp-simd",
+            "-fPIC",
+            "-shared",
+        )
     if platform.machine() in ("aarch64", "arm64"):
         return ("-O3", "-mcpu=native", "-fno-math-errno", "-fopenmp-simd", "-fPIC", "-shared")
     return None
@@ -264,8 +287,9 @@ def _build(src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib
         fh.write(src)
     tmp_so = tmp_c[:-2] + ".so"
     try:
-        proc = subprocess.run([cc, *flags, "-o", tmp_so, tmp_c, *libs],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [cc, *flags, "-o", tmp_so, tmp_c, *libs], capture_output=True, text=True
+        )
         if proc.returncode != 0:
             raise CompileError(f"C compilation failed: {proc.stderr.strip()[:500]}")
         os.replace(tmp_so, lib)  # atomic: concurrent builders race harmlessly
@@ -306,8 +330,8 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
             extra = _cpu_fingerprint()
         else:
             src, flags, libs, extra = generate_source(fn), CFLAGS, ("-lm",), ""
-        key = hashlib.sha256("\n".join(
-            [src, cc, " ".join(flags), " ".join(libs), ca.__version__, extra]).encode()
+        key = hashlib.sha256(
+            "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__, extra]).encode()
         ).hexdigest()[:20]
         lib = out_dir / f"{fn.name()}_{cand}_{key}.so"
         failed = lib.with_suffix(".failed")

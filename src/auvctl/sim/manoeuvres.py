@@ -23,9 +23,15 @@ class TurningCircle:
     speed_m_s: float  # steady surge speed (m/s)
 
 
-def turning_circle(model: AUVModel, rudder_deg: float, thrust: float = 3.86, u0: float = 1.54,
-                   duration: float = 60.0, dt: float = 0.1, stern_deg: float = 0.0
-                   ) -> TurningCircle:
+def turning_circle(
+    model: AUVModel,
+    rudder_deg: float,
+    thrust: float = 3.86,
+    u0: float = 1.54,
+    duration: float = 60.0,
+    dt: float = 0.1,
+    stern_deg: float = 0.0,
+) -> TurningCircle:
     """Constant thrust (N) and rudder (deg) from a straight run at u0 (m/s); the last
     10 s average gives the steady figures."""
     sim = Simulator(model, n=1, dt=dt)
@@ -37,11 +43,14 @@ def turning_circle(model: AUVModel, rudder_deg: float, thrust: float = 3.86, u0:
     for k in range(1, n + 1):
         x, _ = sim.step(u)
         xs[k] = x[0]
-    tail = xs[-round(10.0 / dt):]
+    tail = xs[-round(10.0 / dt) :]
     r = float(np.mean(tail[:, 11]))
     speed = float(np.mean(np.linalg.norm(tail[:, 6:8], axis=1)))
     return TurningCircle(
-        t=np.arange(n + 1) * dt, x=xs, yaw_rate_deg_s=math.degrees(r),
+        t=np.arange(n + 1) * dt,
+        x=xs,
+        yaw_rate_deg_s=math.degrees(r),
         roll_deg=math.degrees(float(np.mean(tail[:, 3]))),
-        diameter_m=2 * speed / abs(r) if r != 0 else math.inf, speed_m_s=speed,
+        diameter_m=2 * speed / abs(r) if r != 0 else math.inf,
+        speed_m_s=speed,
     )

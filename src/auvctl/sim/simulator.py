@@ -24,6 +24,7 @@ import numpy as np
 from auvctl.model.remus100 import NU, NX, AUVModel
 from auvctl.sim.codegen import (
     STATUS_ATTITUDE,
+    STATUS_BAD_INPUT,
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_RUNAWAY,
@@ -55,8 +56,9 @@ class BatchStepper:
     Arrays are C-contiguous float64: x (N, 12), u_cmd and u_prev (N, 3), v_c (N, 3) or (3,).
     """
 
-    def __init__(self, model: AUVModel, backend: str = "auto",
-                 bounds: HealthBounds | None = None) -> None:
+    def __init__(
+        self, model: AUVModel, backend: str = "auto", bounds: HealthBounds | None = None
+    ) -> None:
         if backend not in ("auto", "c", "casadi"):
             raise ValueError(f"backend must be auto, c or casadi, got {backend!r}")
         self.model = model
@@ -72,14 +74,23 @@ class BatchStepper:
             except (CompileError, OSError) as exc:
                 if backend == "c":
                     raise
-                log.warning("auvctl: C code generation unavailable (%s); "
-                            "falling back to CasADi evaluation (slower)", exc)
+                log.warning(
+                    "auvctl: C code generation unavailable (%s); "
+                    "falling back to CasADi evaluation (slower)",
+                    exc,
+                )
         self.backend = "c" if self._c is not None else "casadi"
         self._maps: dict[int, ca.Function] = {}
 
-    def __call__(self, x: np.ndarray, u_cmd: np.ndarray, u_prev: np.ndarray,
-                 v_c: np.ndarray, dt: float, out: tuple[np.ndarray, np.ndarray, np.ndarray]
-                 | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(
+        self,
+        x: np.ndarray,
+        u_cmd: np.ndarray,
+        u_prev: np.ndarray,
+        v_c: np.ndarray,
+        dt: float,
+        out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, NX)
         n = x.shape[0]
         u_cmd = np.ascontiguousarray(u_cmd, dtype=np.float64).reshape(n, NU)
@@ -95,8 +106,21 @@ class BatchStepper:
         xo, uo, st = out
         if self._c is not None:
             b = self.bounds
-            self._c(n, _ptr(x), _ptr(u_cmd), _ptr(u_prev), _ptr(v_c), stride, float(dt),
-                    _ptr(xo), _ptr(uo), _ptr(st), b.speed_max, b.rate_max, b.theta_max)
+            self._c(
+                n,
+                _ptr(x),
+                _ptr(u_cmd),
+                _ptr(u_prev),
+                _ptr(v_c),
+                stride,
+                float(dt),
+                _ptr(xo),
+                _ptr(uo),
+                _ptr(st),
+                b.speed_max,
+                b.rate_max,
+                b.theta_max,
+            )
         else:
             self._casadi_step(x, u_cmd, u_prev, v_c, stride, dt, xo, uo, st)
         return xo, uo, st
@@ -120,6 +144,10 @@ class BatchStepper:
             st[(speed > b.speed_max) | (rate > b.rate_max)] = STATUS_RUNAWAY
             st[(st == STATUS_OK) & (np.abs(xo[:, 4]) > b.theta_max)] = STATUS_ATTITUDE
         st[~finite] = STATUS_NONFINITE
+        bad_in = ~np.isfinite(u_cmd).all(axis=1) | ~np.isfinite(np.broadcast_to(v_c, (n, 3))).all(
+            axis=1
+        )
+        st[bad_in] = STATUS_BAD_INPUT
 
 
 class Simulator:
@@ -131,8 +159,14 @@ class Simulator:
     internal buffers: copy them if you keep them past the next step.
     """
 
-    def __init__(self, model: AUVModel | None = None, n: int = 1, dt: float = 0.1,
-                 backend: str = "auto", bounds: HealthBounds | None = None) -> None:
+    def __init__(
+        self,
+        model: AUVModel | None = None,
+        n: int = 1,
+        dt: float = 0.1,
+        backend: str = "auto",
+        bounds: HealthBounds | None = None,
+    ) -> None:
         if n < 1:
             raise ValueError("n must be >= 1")
         if not dt > 0:
@@ -156,10 +190,25 @@ class Simulator:
             structs = []
             for cur in (0, 1):
                 nxt = 1 - cur
-                structs.append(ctypes.byref(BatchArgs(
-                    n, _ptr(self._x[cur]), _ptr(self._ucmd), _ptr(self._u[cur]), _ptr(self._vc),
-                    3, self.dt, _ptr(self._x[nxt]), _ptr(self._u[nxt]), _ptr(self._scratch),
-                    b.speed_max, b.rate_max, b.theta_max)))
+                structs.append(
+                    ctypes.byref(
+                        BatchArgs(
+                            n,
+                            _ptr(self._x[cur]),
+                            _ptr(self._ucmd),
+                            _ptr(self._u[cur]),
+                            _ptr(self._vc),
+                            3,
+                            self.dt,
+                            _ptr(self._x[nxt]),
+                            _ptr(self._u[nxt]),
+                            _ptr(self._scratch),
+                            b.speed_max,
+                            b.rate_max,
+                            b.theta_max,
+                        )
+                    )
+                )
             self._fast = (self.stepper._run, structs)
 
     @property
@@ -179,8 +228,9 @@ class Simulator:
     def status(self) -> np.ndarray:
         return self._status
 
-    def reset(self, x0: np.ndarray, u0: np.ndarray | None = None,
-              mask: np.ndarray | None = None) -> None:
+    def reset(
+        self, x0: np.ndarray, u0: np.ndarray | None = None, mask: np.ndarray | None = None
+    ) -> None:
         """Set the state (and previously applied input) of all vehicles, or those in ``mask``."""
         x0 = np.asarray(x0, dtype=np.float64)
         u0 = np.zeros(NU) if u0 is None else np.asarray(u0, dtype=np.float64)
@@ -192,8 +242,9 @@ class Simulator:
         if mask is None:
             self.t = 0.0
 
-    def step(self, u_cmd: np.ndarray, v_c: np.ndarray | None = None
-             ) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, u_cmd: np.ndarray, v_c: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance every vehicle by ``dt`` with commands u_cmd (N, 3) [N, rad, rad] and
         currents v_c (N, 3) or (3,) in NED (m/s).  Returns ``(x, status)``."""
         self._ucmd[:] = u_cmd
@@ -208,8 +259,14 @@ class Simulator:
             run, structs = self._fast
             nfail = run(structs[cur])
         else:
-            self.stepper(self._x[cur], self._ucmd, self._u[cur], self._vc, self.dt,
-                         out=(self._x[nxt], self._u[nxt], self._scratch))
+            self.stepper(
+                self._x[cur],
+                self._ucmd,
+                self._u[cur],
+                self._vc,
+                self.dt,
+                out=(self._x[nxt], self._u[nxt], self._scratch),
+            )
             nfail = int(np.count_nonzero(self._scratch))
         if nfail or self._any_failed:
             self._merge_failures(cur, nxt)
@@ -227,5 +284,13 @@ class Simulator:
         self._u[nxt][bad] = self._u[cur][bad]
 
 
-__all__ = ["STATUS_ATTITUDE", "STATUS_NONFINITE", "STATUS_OK", "STATUS_RUNAWAY",
-           "BatchStepper", "HealthBounds", "Simulator"]
+__all__ = [
+    "STATUS_ATTITUDE",
+    "STATUS_BAD_INPUT",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_RUNAWAY",
+    "BatchStepper",
+    "HealthBounds",
+    "Simulator",
+]

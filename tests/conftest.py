@@ -1,0 +1,30 @@
+import os
+
+import pytest
+
+# keep compiled libraries of a test run in the user's normal cache (fast re-runs);
+# tests that need an empty cache use the `fresh_cache` fixture
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("AUVCTL_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+@pytest.fixture(scope="session")
+def model():
+    from auvctl.model import AUVModel
+
+    return AUVModel()
+
+
+@pytest.fixture(scope="session")
+def neutral_model():
+    from auvctl.model import AUVModel, remus100_parameters
+
+    return AUVModel(remus100_parameters(B=299.0))
+
+
+def pytest_report_header(config):
+    return f"AUVCTL_CACHE_DIR={os.environ.get('AUVCTL_CACHE_DIR', '(default)')}"

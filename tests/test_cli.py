@@ -1,0 +1,213 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from auvctl.cli import main
+from auvctl.commands.simulate import COLUMNS
+
+
+def _run(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "auvctl.cli", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for cmd in ("simulate", "bench", "params", "demo"):
+        assert cmd in out
+
+
+def test_simulate_round_trip(tmp_path):
+    from auvctl.model import AUVModel, initial_state, remus100_parameters
+    from auvctl.sim import Simulator
+
+    out = tmp_path / "run.csv"
+    rc = main(
+        [
+            "simulate",
+            "--thrust",
+            "3.86",
+            "--rudder",
+            "4",
+            "--stern",
+            "-1",
+            "--duration",
+            "5",
+            "--u0",
+            "1.54",
+            "--set",
+            "B=299",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    header = out.read_text().splitlines()[0]
+    assert header == ",".join(COLUMNS)
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert data.shape == (51, 13)
+    assert np.allclose(data[:, 0], np.arange(51) * 0.1)
+    sim = Simulator(AUVModel(remus100_parameters(B=299.0)))
+    u = np.array([3.86, np.radians(4), np.radians(-1)])
+    sim.reset(initial_state(u0=1.54), u0=u)
+    for _ in range(50):
+        sim.step(u)
+    assert np.array_equal(data[-1, 1:], sim.x[0])
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "--thrust", "3"],  # missing arguments
+        [
+            "simulate",
+            "--thrust",
+            "x",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "30",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "3",
+            "--rudder",
+            "20",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "3",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "-1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "3",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--set",
+            "Bx=1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "3",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--set",
+            "B",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "nan",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        [
+            "simulate",
+            "--thrust",
+            "3",
+            "--rudder",
+            "0",
+            "--stern",
+            "0",
+            "--duration",
+            "1",
+            "--out",
+            "/nonexistent/dir/a.csv",
+        ],
+        ["bench", "nothing"],
+        ["nocommand"],
+    ],
+)
+def test_bad_input_one_line_exit_2(args, tmp_path):
+    p = subprocess.run(
+        [sys.executable, "-m", "auvctl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr and "error" in lines[0]
+
+
+def test_bench_sim_json():
+    p = _run("bench", "sim", "--json", "--quick")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert data["single_step_us"] > 0
+    assert set(data["batched_steps_per_s"]) == {"1", "64", "1024"}
+    assert all(v > 0 for v in data["batched_steps_per_s"].values())
+
+
+def test_params_json(capsys):
+    assert main(["params", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["B"]["value"] == 306.0 and data["B"]["unit"] == "N"
+
+
+def test_demo_writes_files(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    for f in ("turning_circles.csv", "turning_circles.png", "turning_circles.pdf"):
+        assert (tmp_path / f).stat().st_size > 0

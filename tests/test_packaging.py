@@ -1,0 +1,65 @@
+"""The folders outside src/ install as subpackages of auvctl, in editable and regular installs."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SUBPACKAGES = [
+    "auvctl.baselines.rmpc",
+    "auvctl.baselines.capf_td3",
+    "auvctl.hdao",
+    "auvctl.evaluation",
+    "auvctl.model",
+    "auvctl.sim",
+]
+CHECK = (
+    "import importlib, importlib.util, sys\n"
+    f"for m in {SUBPACKAGES!r}: importlib.import_module(m)\n"
+    "bad = [m for m in ('baselines', 'evaluation', 'hdao') if importlib.util.find_spec(m)]\n"
+    "assert not bad, bad\n"
+    "import auvctl, pathlib\n"
+    "print(pathlib.Path(auvctl.__file__).resolve())\n"
+)
+
+
+def test_current_install_imports_subpackages(tmp_path):
+    p = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+
+
+def test_regular_install_imports_subpackages(tmp_path):
+    target = tmp_path / "site"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(ROOT),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if p.returncode != 0:
+        pytest.fail(p.stderr[-2000:])
+    assert not (target / "baselines").exists() and not (target / "evaluation").exists()
+    env = dict(os.environ, PYTHONPATH=str(target))
+    p = subprocess.run(
+        [sys.executable, "-c", CHECK], capture_output=True, text=True, cwd=tmp_path, env=env
+    )
+    assert p.returncode == 0, p.stderr
+    assert str(target) in p.stdout  # the copy in the regular install, not the source tree
+
+
+def test_py_typed_is_shipped():
+    assert (ROOT / "src" / "auvctl" / "py.typed").exists()
