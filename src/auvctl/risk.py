@@ -33,17 +33,24 @@ def relative_geometry(
     """
     auv_pos = np.asarray(auv_pos, dtype=float)
     obs_pos = np.asarray(obs_pos, dtype=float)
-    d = obs_pos - auv_pos[..., None, :]
-    th = np.asarray(theta, dtype=float)[..., None]
-    ps = np.asarray(psi, dtype=float)[..., None]
-    cth, sth, cps, sps = np.cos(th), np.sin(th), np.cos(ps), np.sin(ps)
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    xr = cps * cth * dx + sps * cth * dy - sth * dz
-    yr = -sps * dx + cps * dy
-    zr = cps * sth * dx + sps * sth * dy + cth * dz
+    xr, yr, zr = to_pitch_yaw_frame(obs_pos - auv_pos[..., None, :], theta, psi)
     horiz = np.hypot(xr, yr)
     rho = np.sqrt(horiz * horiz + zr * zr)
     return rho, np.arctan2(zr, horiz), np.arctan2(yr, xr)
+
+
+def to_pitch_yaw_frame(
+    vec: np.ndarray, theta: np.ndarray | float, psi: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Components of NED vectors ``vec`` (..., K, 3) in the frame turned by yaw ``psi`` and
+    pitch ``theta`` (...): ``T1(theta, psi)^T vec`` with ``T1 = Rz(psi) Ry(theta)`` (Eq. 7)."""
+    vec = np.asarray(vec, dtype=float)
+    th = np.asarray(theta, dtype=float)[..., None]
+    ps = np.asarray(psi, dtype=float)[..., None]
+    cth, sth, cps, sps = np.cos(th), np.sin(th), np.cos(ps), np.sin(ps)
+    dx, dy, dz = vec[..., 0], vec[..., 1], vec[..., 2]
+    a = cps * dx + sps * dy
+    return cth * a - sth * dz, -sps * dx + cps * dy, sth * a + cth * dz
 
 
 @dataclass(frozen=True)

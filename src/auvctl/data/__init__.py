@@ -1,0 +1,1 @@
+"""Data files shipped with auvctl (see each folder's PROVENANCE.md)."""

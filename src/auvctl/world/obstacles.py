@@ -1,0 +1,102 @@
+"""Spherical obstacles with seeded motion laws, batched over environments.
+
+Each environment holds up to ``k_max`` spheres (inactive slots are parked far away).
+Motion: constant speed along a heading and an elevation angle that random-walk
+(``heading += sigma_h sqrt(dt) xi``, ``elev`` clipped to +-``elev_max``), reflected
+specularly at the workspace walls (the sphere, not its centre, touches the wall), so
+obstacles stay in the workspace.  Noise is counter-based (:mod:`auvctl.world.noise`): an
+episode moves the same alone or in a batch.  The loop runs compiled
+(:func:`auvctl.kernels.obstacles_step`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvctl.world.geometry import Box
+
+PARKED = 1.0e6  # m: position of inactive slots (never detected, never hit)
+
+
+class ObstacleField:
+    """Obstacle state for N environments: positions (N, K, 3) NED m, velocities (N, K, 3)
+    m/s, radii (N, K) m, ``active`` (N, K)."""
+
+    def __init__(self, n: int, k_max: int, box: Box) -> None:
+        self.n, self.k, self.box = n, k_max, box
+        self.pos = np.full((n, k_max, 3), PARKED)
+        self.vel = np.zeros((n, k_max, 3))
+        self.radius = np.zeros((n, k_max))
+        self.active = np.zeros((n, k_max), dtype=bool)
+        self.speed = np.zeros((n, k_max))
+        self.heading = np.zeros((n, k_max))
+        self.elev = np.zeros((n, k_max))
+        self.sigma_h = np.zeros((n, 1))  # rad / sqrt(s)
+        self.sigma_e = np.zeros((n, 1))
+        self.elev_max = np.zeros((n, 1))
+        self.key = np.zeros(n, dtype=np.uint64)
+        self.step_count = np.zeros(n, dtype=np.int64)
+
+    def set_env(
+        self,
+        i: int,
+        pos: np.ndarray,
+        radius: np.ndarray,
+        speed: np.ndarray,
+        heading: np.ndarray,
+        elev: np.ndarray,
+        sigma_h: float,
+        sigma_e: float,
+        elev_max: float,
+        key: int,
+    ) -> None:
+        """Install environment i's obstacles (arrays of length m <= k_max)."""
+        m = len(radius)
+        if m > self.k:
+            raise ValueError(f"{m} obstacles exceed k_max = {self.k}")
+        self.pos[i] = PARKED
+        self.vel[i] = 0.0
+        self.radius[i] = 0.0
+        self.active[i] = False
+        self.speed[i] = 0.0
+        self.heading[i] = 0.0
+        self.elev[i] = 0.0
+        self.pos[i, :m] = pos
+        self.radius[i, :m] = radius
+        self.active[i, :m] = True
+        self.speed[i, :m] = speed
+        self.heading[i, :m] = heading
+        self.elev[i, :m] = elev
+        self.sigma_h[i], self.sigma_e[i], self.elev_max[i] = sigma_h, sigma_e, elev_max
+        self.key[i] = np.uint64(key)
+        self.step_count[i] = 0
+        self._update_velocity()
+
+    def _update_velocity(self) -> None:
+        """Velocities from speed, heading and elevation (after installing obstacles)."""
+        ce = np.cos(self.elev)
+        self.vel[..., 0] = self.speed * ce * np.cos(self.heading)
+        self.vel[..., 1] = self.speed * ce * np.sin(self.heading)
+        self.vel[..., 2] = self.speed * np.sin(self.elev)
+
+    def step(self, dt: float) -> None:
+        """Advance every obstacle by ``dt`` seconds (compiled kernel)."""
+        from auvctl.kernels import obstacles_step
+
+        obstacles_step(
+            self.pos,
+            self.vel,
+            self.radius,
+            self.active,
+            self.speed,
+            self.heading,
+            self.elev,
+            self.sigma_h,
+            self.sigma_e,
+            self.elev_max,
+            self.key,
+            self.step_count,
+            self.box.lo,
+            self.box.hi,
+            float(dt),
+        )

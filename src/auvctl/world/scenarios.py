@@ -1,0 +1,233 @@
+"""The paper's three scenarios (Sec. 5) as data, and the seeded episode generator.
+
+Every value the paper leaves open is chosen here and justified in docs/scenarios.md.
+An episode is a pure function of (scenario, episode seed): the world never depends on
+the controller (common random numbers across methods).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from auvctl.world.currents import CurrentSpec
+from auvctl.world.geometry import Box
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """How a scenario's obstacles are drawn (SI units; angles rad)."""
+
+    count: tuple[int, int] = (6, 8)  # inclusive range
+    radius: tuple[float, float] = (1.5, 4.0)  # m
+    speed: tuple[float, float] = (0.0, 0.0)  # m/s
+    heading_sigma: float = 0.0  # rad/sqrt(s), heading random walk
+    elev_sigma: float = 0.0  # rad/sqrt(s), elevation random walk
+    elev_max: float = math.radians(15.0)  # rad, |elevation| of the velocity
+    on_path_fraction: float = 0.6  # share placed on and near the start-goal line
+    path_offset_sigma: float = 3.0  # m, offset from the line (3-D, normal to it)
+    path_span: tuple[float, float] = (0.2, 0.85)  # fraction of the line where they sit
+    intercept_fraction: float = 0.0  # share of moving ones aimed to meet the AUV on its path
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One evaluation scenario.  Distances m, times s, speeds m/s, angles rad."""
+
+    name: str
+    description: str
+    obstacles: ObstacleConfig
+    box: Box = field(default_factory=Box)
+    dt: float = 0.1
+    time_limit: float = 200.0
+    start_goal_distance: tuple[float, float] = (75.0, 85.0)
+    depth: tuple[float, float] = (10.0, 40.0)
+    max_depth_change: float = 10.0
+    goal_radius: float = 2.0  # d_g
+    near_radius: float = 10.0  # d_n
+    sensing_range: float = 20.0  # surface clearance within which obstacles are detected
+    auv_radius: float = 0.8  # bounding sphere of the 1.6 m REMUS 100
+    start_speed: tuple[float, float] = (0.8, 1.2)
+    start_heading_error: float = math.radians(30.0)
+    nominal_speed: float = 1.5  # for aiming intercepting obstacles
+    clearance_start_goal: float = 5.0  # min obstacle clearance from start and goal at t = 0
+    current: CurrentSpec = field(default_factory=CurrentSpec)
+    k_max: int = 8  # obstacle slots per environment
+
+    def with_overrides(self, **kw: Any) -> Scenario:
+        """A copy with fields replaced (``obstacles`` may be given as a dict of fields)."""
+        if isinstance(kw.get("obstacles"), dict):
+            kw["obstacles"] = dataclasses.replace(self.obstacles, **kw["obstacles"])
+        if isinstance(kw.get("current"), str):
+            kw["current"] = CurrentSpec(kw["current"])
+        return dataclasses.replace(self, **kw)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data (for ``auvctl scenarios`` and config hashes)."""
+        return dataclasses.asdict(self)
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "static": Scenario(
+        name="static",
+        description="fixed obstacles on and near the path",
+        obstacles=ObstacleConfig(count=(6, 8), radius=(1.5, 4.0), on_path_fraction=0.6),
+    ),
+    "low-speed": Scenario(
+        name="low-speed",
+        description="obstacles drifting at 0.1-0.4 m/s, slowly turning",
+        obstacles=ObstacleConfig(
+            count=(6, 8),
+            radius=(1.0, 3.0),
+            speed=(0.1, 0.4),
+            heading_sigma=0.05,
+            elev_sigma=0.01,
+            on_path_fraction=0.6,
+            intercept_fraction=0.0,
+        ),
+    ),
+    "high-speed": Scenario(
+        name="high-speed",
+        description="obstacles at 0.8-1.5 m/s, random-walk headings, half on intercept courses",
+        obstacles=ObstacleConfig(
+            count=(6, 8),
+            radius=(1.0, 2.5),
+            speed=(0.8, 1.5),
+            heading_sigma=0.08,
+            elev_sigma=0.02,
+            on_path_fraction=0.6,
+            intercept_fraction=0.5,
+        ),
+    ),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario registered under ``name`` (``static``, ``low-speed``, ``high-speed``)."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}") from None
+
+
+@dataclass
+class Episode:
+    """Everything that defines an episode's world at t = 0."""
+
+    seed: int
+    start: np.ndarray  # (3,) NED m
+    goal: np.ndarray  # (3,)
+    psi0: float  # rad, initial heading
+    u0: float  # m/s, initial surge speed
+    obs_pos: np.ndarray  # (m, 3)
+    obs_radius: np.ndarray  # (m,)
+    obs_speed: np.ndarray  # (m,)
+    obs_heading: np.ndarray  # (m,)
+    obs_elev: np.ndarray  # (m,)
+    obstacle_key: int
+    current_rng: np.random.Generator
+
+    @property
+    def los0(self) -> float:
+        """Initial line-of-sight angle psi_LOS0 = atan2(y_goal - y_start, x_goal - x_start)."""
+        d = self.goal - self.start
+        return math.atan2(d[1], d[0])
+
+
+def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
+    return float(np.linalg.norm(p - q)) - r - auv_r
+
+
+def generate_episode(sc: Scenario, seed: int) -> Episode:
+    """The world of episode ``seed`` of scenario ``sc`` (deterministic in both)."""
+    ss = np.random.SeedSequence(int(seed))
+    g_geo, g_obs, g_cur = (np.random.default_rng(s) for s in ss.spawn(3))
+    box = sc.box
+    # start and goal, about 80 m apart across the box centre
+    for _ in range(1000):
+        ang = g_geo.uniform(0, 2 * math.pi)
+        length = g_geo.uniform(*sc.start_goal_distance)
+        mid = box.centre[:2] + g_geo.uniform(-5, 5, 2)
+        zs = g_geo.uniform(*sc.depth)
+        zg = float(
+            np.clip(zs + g_geo.uniform(-sc.max_depth_change, sc.max_depth_change), *sc.depth)
+        )
+        horiz = math.sqrt(max(length**2 - (zg - zs) ** 2, 1.0))
+        d = np.array([math.cos(ang), math.sin(ang)]) * horiz / 2
+        start = np.array([*(mid - d), zs])
+        goal = np.array([*(mid + d), zg])
+        margin = np.array([5.0, 5.0, 0.0])
+        if (
+            np.all(start >= box.lo + margin)
+            and np.all(start <= box.hi - margin)
+            and np.all(goal >= box.lo + margin)
+            and np.all(goal <= box.hi - margin)
+        ):
+            break
+    else:  # pragma: no cover - the box is checked to be large enough in tests
+        raise RuntimeError(f"scenario {sc.name}: could not place start and goal in the box")
+    los = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    psi0 = los + g_geo.uniform(-sc.start_heading_error, sc.start_heading_error)
+    u0 = g_geo.uniform(*sc.start_speed)
+
+    oc = sc.obstacles
+    m = int(g_obs.integers(oc.count[0], oc.count[1] + 1))
+    path = goal - start
+    plen = float(np.linalg.norm(path))
+    unit = path / plen
+    pos, rad, spd, hdg, elv = [], [], [], [], []
+    for _ in range(m):
+        r = g_obs.uniform(*oc.radius)
+        s = g_obs.uniform(*oc.speed) if oc.speed[1] > 0 else 0.0
+        for _attempt in range(200):
+            h = g_obs.uniform(-math.pi, math.pi)
+            e = g_obs.uniform(-oc.elev_max, oc.elev_max) if s > 0 else 0.0
+            if g_obs.random() < oc.on_path_fraction:
+                f = g_obs.uniform(*oc.path_span)
+                off = g_obs.normal(0.0, oc.path_offset_sigma, 3)
+                off -= unit * float(off @ unit)  # normal to the path
+                p = start + f * path + off
+                if s > 0 and g_obs.random() < oc.intercept_fraction:
+                    # be at p when the AUV, at its nominal speed, gets there
+                    t_meet = f * plen / sc.nominal_speed
+                    v = s * np.array(
+                        [math.cos(e) * math.cos(h), math.cos(e) * math.sin(h), math.sin(e)]
+                    )
+                    p = p - v * t_meet
+            else:
+                p = g_obs.uniform(box.lo, box.hi)
+            inside = np.all(p >= box.lo + r) and np.all(p <= box.hi - r)
+            clear = (
+                _clearance(p, r, start, sc.auv_radius) >= sc.clearance_start_goal
+                and _clearance(p, r, goal, sc.auv_radius) >= sc.clearance_start_goal
+            )
+            apart = all(
+                float(np.linalg.norm(p - q)) >= r + rq + 1.0 for q, rq in zip(pos, rad, strict=True)
+            )
+            if inside and clear and apart:
+                break
+        else:
+            continue  # no room for this one: fewer obstacles this episode
+        pos.append(p)
+        rad.append(r)
+        spd.append(s)
+        hdg.append(h)
+        elv.append(e)
+    return Episode(
+        seed=int(seed),
+        start=start,
+        goal=goal,
+        psi0=psi0,
+        u0=u0,
+        obs_pos=np.array(pos).reshape(-1, 3),
+        obs_radius=np.array(rad),
+        obs_speed=np.array(spd),
+        obs_heading=np.array(hdg),
+        obs_elev=np.array(elv),
+        obstacle_key=int(g_obs.integers(0, 2**63)),
+        current_rng=g_cur,
+    )
