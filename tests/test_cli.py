@@ -20,7 +20,7 @@ def test_help_lists_commands(capsys):
         main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for cmd in ("simulate", "bench", "params", "demo"):
+    for cmd in ("simulate", "bench", "params", "demo", "scenarios"):
         assert cmd in out
 
 
@@ -199,6 +199,25 @@ def test_bench_sim_json():
     assert data["single_step_us"] > 0
     assert set(data["batched_steps_per_s"]) == {"1", "64", "1024"}
     assert all(v > 0 for v in data["batched_steps_per_s"].values())
+
+
+def test_bench_env_json():
+    p = _run("bench", "env", "--json", "--quick")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert data["env_step_us"] > 0 and data["gym_step_us"] > 0
+    assert set(data["batched_env_steps_per_s"]) == {"64", "1024"}
+
+
+def test_scenarios_lists_every_scenario(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("static", "low-speed", "high-speed"):
+        assert f"{name}:" in out
+    assert "sensing_range" in out and "obstacles.speed" in out
+    assert main(["scenarios", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["high-speed"]["obstacles"]["speed"] == [0.8, 1.5]
 
 
 def test_params_json(capsys):

@@ -25,7 +25,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "list the model parameters with units and sources",
         "auvctl.commands.params:register",
     ),
-    "bench": ("print performance figures (sim, ...)", "auvctl.commands.bench:register"),
+    "scenarios": ("list the scenarios and their parameters", "auvctl.commands.scenarios:register"),
+    "bench": ("print performance figures (sim, env)", "auvctl.commands.bench:register"),
     "demo": (
         "built-in demo: REMUS 100 turning circles, CSV and a figure",
         "auvctl.commands.demo:register",
@@ -72,6 +73,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UserError as exc:
         sys.stderr.write(f"auvctl {args.command}: error: {exc}\n")
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         sys.stderr.write(f"auvctl {args.command}: interrupted\n")
         return 130

@@ -18,6 +18,7 @@ from auvctl.errors import UserError
 #: (JSON-able result dict, text for people)
 TARGETS: dict[str, str] = {
     "sim": "auvctl.sim.bench:bench_sim",
+    "env": "auvctl.env.bench:bench_env",
 }
 
 

@@ -230,7 +230,7 @@ class AUVAvoidCore:
     def world_state(self, i: int) -> dict[str, Any]:
         """Structured world state of slot i (plain numpy arrays; NED m, m/s, rad)."""
         ob = self.obstacles
-        act = ob.active[i]
+        m = int(ob.count[i])
         return {
             "t": float(self.t[i]),
             "auv_state": self.sim.x[i].copy(),
@@ -238,9 +238,9 @@ class AUVAvoidCore:
             "goal": self.goal[i].copy(),
             "start": self.start[i].copy(),
             "obstacles": {
-                "pos": ob.pos[i, act].copy(),
-                "vel": ob.vel[i, act].copy(),
-                "radius": ob.radius[i, act].copy(),
+                "pos": ob.pos[i, :m].copy(),
+                "vel": ob.vel[i, :m].copy(),
+                "radius": ob.radius[i, :m].copy(),
             },
             "current": self.vc[i].copy(),
             "current_valid": bool(self.vc_valid[i]),

@@ -24,10 +24,12 @@ class ObstacleField:
 
     def __init__(self, n: int, k_max: int, box: Box) -> None:
         self.n, self.k, self.box = n, k_max, box
+        self._lo, self._hi = box.lo, box.hi
         self.pos = np.full((n, k_max, 3), PARKED)
         self.vel = np.zeros((n, k_max, 3))
         self.radius = np.zeros((n, k_max))
         self.active = np.zeros((n, k_max), dtype=bool)
+        self.count = np.zeros(n, dtype=np.int64)  # active slots are the first count[i]
         self.speed = np.zeros((n, k_max))
         self.heading = np.zeros((n, k_max))
         self.elev = np.zeros((n, k_max))
@@ -64,6 +66,7 @@ class ObstacleField:
         self.pos[i, :m] = pos
         self.radius[i, :m] = radius
         self.active[i, :m] = True
+        self.count[i] = m
         self.speed[i, :m] = speed
         self.heading[i, :m] = heading
         self.elev[i, :m] = elev
@@ -96,7 +99,7 @@ class ObstacleField:
             self.elev_max,
             self.key,
             self.step_count,
-            self.box.lo,
-            self.box.hi,
+            self._lo,
+            self._hi,
             float(dt),
         )

@@ -1,0 +1,85 @@
+"""``auvctl/AUVAvoid-v0``: the single gymnasium environment (a batch of one)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from auvctl.env.config import EnvConfig, make_config
+from auvctl.env.engine import AUVAvoidCore
+
+MAX_SEED = 2**63 - 1
+
+
+def observation_space(config: EnvConfig) -> gym.spaces.Box:
+    """The (normalised, clipped) observation space of one environment."""
+    from auvctl.env.engine import observation_size
+
+    c = config.observation.clip
+    d = observation_size(config.observation.k_nearest)
+    return gym.spaces.Box(-c, c, (d,), dtype=np.float32)
+
+
+ACTION_SPACE = gym.spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+
+
+class AUVAvoidEnv(gym.Env):
+    """3D obstacle avoidance for the REMUS 100 in ocean currents (paper Sec. 2.4).
+
+    Keyword arguments: ``scenario`` (``static``, ``low-speed``, ``high-speed`` or a
+    :class:`~auvctl.world.Scenario`), ``risk`` (``cti``, ``dcpa``, ``tcpa``, ``distance``),
+    ``current`` (a current name or :class:`~auvctl.world.CurrentSpec`), ``reward`` and
+    ``observation`` (dicts or config objects), or a whole ``config``; further keywords
+    override scenario fields.  Action: Box[-1, 1]^3 -> thrust, rudder, stern plane.
+    ``reset(seed=s)`` plays episode ``s`` of the scenario; later resets without a seed draw
+    episode seeds from a generator seeded with ``s``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        super().__init__()
+        self.config = config if config is not None else make_config(**kwargs)
+        self.core = AUVAvoidCore(self.config, n=1)
+        self.observation_space = observation_space(self.config)
+        self.action_space = ACTION_SPACE
+        self._seeds: np.random.Generator | None = None
+        self._action = np.zeros((1, 3))
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            if not 0 <= int(seed) <= MAX_SEED:
+                raise ValueError(f"seed must be in [0, 2**63), got {seed}")
+            self._seeds = np.random.default_rng(int(seed))
+            episode = int(seed)
+        else:
+            if self._seeds is None:
+                self._seeds = np.random.default_rng()
+            episode = int(self._seeds.integers(0, MAX_SEED))
+        self.core.reset_env(0, episode)
+        self.core.refresh()
+        return self.core.observe()[0], self.core.info(0)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,):
+            raise ValueError(f"action must have shape (3,), got {a.shape}")
+        self._action[0] = a
+        reward, terminated, truncated = self.core.step(self._action)
+        return (
+            self.core.observe()[0],
+            float(reward[0]),
+            bool(terminated[0]),
+            bool(truncated[0]),
+            self.core.info(0),
+        )
+
+    @property
+    def episode_seed(self) -> int:
+        """Seed of the episode being played."""
+        return int(self.core.episode_seed[0])

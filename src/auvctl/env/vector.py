@@ -1,0 +1,216 @@
+"""Batched environments: a gymnasium VectorEnv and a stable-baselines3 VecEnv.
+
+Both wrap one :class:`~auvctl.env.engine.AUVAvoidCore` of N slots and reset finished
+episodes in the same step (gymnasium's ``SAME_STEP`` autoreset; SB3's convention), with the
+final observation in the infos.  Slot i seeded with ``seed + i`` plays exactly the episodes
+that :class:`~auvctl.env.gym_env.AUVAvoidEnv` plays after ``reset(seed=seed + i)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from auvctl.env.config import EnvConfig, make_config
+from auvctl.env.engine import OUTCOMES, REWARD_TERMS, AUVAvoidCore
+from auvctl.env.gym_env import ACTION_SPACE, MAX_SEED, observation_space
+
+_OUTCOME_NAMES = np.array(OUTCOMES, dtype=object)
+
+
+class _Batch:
+    """Seeding, stepping and autoreset shared by the two wrappers."""
+
+    def __init__(self, config: EnvConfig, n: int) -> None:
+        if n < 1:
+            raise ValueError("num_envs must be >= 1")
+        self.config = config
+        self.n = n
+        self.core = AUVAvoidCore(config, n=n)
+        self.seeds: list[np.random.Generator | None] = [None] * n
+
+    def reset(self, seed: int | Sequence[int] | None) -> None:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.n
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(self.n)]
+        else:
+            seeds = [None if s is None else int(s) for s in seed]
+            if len(seeds) != self.n:
+                raise ValueError(f"need {self.n} seeds, got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            self._reset_slot(i, s)
+        self.core.refresh()
+
+    def _reset_slot(self, i: int, seed: int | None) -> None:
+        if seed is not None:
+            if not 0 <= seed <= MAX_SEED:
+                raise ValueError(f"seed must be in [0, 2**63), got {seed}")
+            self.seeds[i] = np.random.default_rng(seed)
+            episode = seed
+        else:
+            if self.seeds[i] is None:
+                self.seeds[i] = np.random.default_rng()
+            episode = int(self.seeds[i].integers(0, MAX_SEED))  # type: ignore[union-attr]
+        self.core.reset_env(i, episode)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, dict[str, Any] | None
+    ]:
+        reward, term, trunc = self.core.step(np.asarray(actions, dtype=np.float64))
+        reward, term, trunc = reward.copy(), term.copy(), trunc.copy()
+        done = term | trunc
+        final_obs = final_info = None
+        if done.any():
+            final_obs = self.core.observe()
+            final_info = self.infos()
+            for i in np.flatnonzero(done):
+                self._reset_slot(int(i), None)
+            self.core.refresh()
+        return self.core.observe(), reward, term, trunc, final_obs, final_info
+
+    def infos(self) -> dict[str, Any]:
+        c, ob = self.core, self.core.obstacles
+        return {
+            "outcome": _OUTCOME_NAMES[c.outcome],
+            "reward_terms": {k: c._terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)},
+            "t": c.t.copy(),
+            "episode_seed": c.episode_seed.copy(),
+            "auv_state": c.sim.x.copy(),
+            "applied_input": c.sim.u.copy(),
+            "goal": c.goal.copy(),
+            "current": c.vc.copy(),
+            "current_valid": c.vc_valid.copy(),
+            "obstacle_pos": ob.pos.copy(),
+            "obstacle_vel": ob.vel.copy(),
+            "obstacle_radius": ob.radius.copy(),
+            "obstacle_active": ob.active.copy(),
+            "min_clearance": c.min_clearance.copy(),
+            "risk_max": c.risk_max.copy(),
+            "goal_distance": c.goal_dist.copy(),
+        }
+
+
+class AUVAvoidVectorEnv(VectorEnv):
+    """N environments stepped in one call (gymnasium VectorEnv, ``SAME_STEP`` autoreset).
+
+    ``infos`` hold arrays over the N slots (outcome names, reward terms, AUV states, goals,
+    obstacle positions/velocities/radii, currents), and for slots that finished this step
+    ``final_obs`` / ``final_info`` with the masks ``_final_obs`` / ``_final_info``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "render_modes": [],
+    }
+
+    def __init__(self, num_envs: int = 8, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        self.config = config if config is not None else make_config(**kwargs)
+        self._batch = _Batch(self.config, num_envs)
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space(self.config)
+        self.single_action_space = ACTION_SPACE
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+    @property
+    def core(self) -> AUVAvoidCore:
+        return self._batch.core
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        self._batch.reset(seed)
+        return self.core.observe(), self._batch.infos()
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        obs, rew, term, trunc, final_obs, final_info = self._batch.step(actions)
+        infos = self._batch.infos()
+        if final_obs is not None and final_info is not None:
+            done = term | trunc
+            fo = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                fo[i] = final_obs[i]
+            infos["final_obs"], infos["_final_obs"] = fo, done
+            infos["final_info"], infos["_final_info"] = final_info, done
+        return obs, rew, term, trunc, infos
+
+
+def make_sb3_vec_env(
+    num_envs: int = 8, config: EnvConfig | None = None, seed: int | None = None, **kwargs: Any
+):  # type: ignore[no-untyped-def]
+    """A stable-baselines3 ``VecEnv`` over the same batched core (imports SB3 lazily)."""
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    class AUVAvoidSB3VecEnv(VecEnv):
+        """SB3 VecEnv: per-env info dicts with ``terminal_observation`` and
+        ``TimeLimit.truncated``, as SB3's algorithms expect."""
+
+        def __init__(self) -> None:
+            cfg = config if config is not None else make_config(**kwargs)
+            self._batch = _Batch(cfg, num_envs)
+            self.config = cfg
+            self.render_mode = None
+            super().__init__(num_envs, observation_space(cfg), ACTION_SPACE)
+            self._actions = np.zeros((num_envs, 3))
+            self._seed = seed
+
+        def reset(self):  # type: ignore[no-untyped-def]
+            self._batch.reset(self._seed)
+            self._seed = None  # later resets continue each slot's seed stream
+            return self._batch.core.observe()
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = np.asarray(actions, dtype=np.float64).reshape(num_envs, 3)
+
+        def step_wait(self):  # type: ignore[no-untyped-def]
+            obs, rew, term, trunc, final_obs, final_info = self._batch.step(self._actions)
+            outcomes = final_info["outcome"] if final_info is not None else None
+            infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+            if final_obs is not None and outcomes is not None:
+                for i in np.flatnonzero(term | trunc):
+                    infos[i] = {
+                        "terminal_observation": final_obs[i],
+                        "outcome": outcomes[i],
+                        "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                    }
+            return obs, rew.astype(np.float32), term | trunc, infos
+
+        def seed(self, seed: int | None = None):  # type: ignore[no-untyped-def]
+            self._seed = seed
+            return [None if seed is None else seed + i for i in range(num_envs)]
+
+        def close(self) -> None:
+            pass
+
+        def get_attr(self, attr_name, indices=None):  # type: ignore[no-untyped-def]
+            return [getattr(self, attr_name) for _ in self._idx(indices)]
+
+        def set_attr(self, attr_name, value, indices=None) -> None:  # type: ignore[no-untyped-def]
+            setattr(self, attr_name, value)
+
+        def env_method(self, method_name, *args, indices=None, **kw):  # type: ignore[no-untyped-def]
+            return [getattr(self, method_name)(*args, **kw) for _ in self._idx(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None):  # type: ignore[no-untyped-def]
+            return [False for _ in self._idx(indices)]
+
+        def _idx(self, indices):  # type: ignore[no-untyped-def]
+            if indices is None:
+                return range(num_envs)
+            return [indices] if isinstance(indices, int) else indices
+
+    return AUVAvoidSB3VecEnv()
+
+
+__all__ = ["AUVAvoidVectorEnv", "make_sb3_vec_env"]
+_ = gym  # gymnasium is the API this module implements

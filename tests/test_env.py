@@ -1,0 +1,203 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import auvctl  # noqa: F401  (registers auvctl/AUVAvoid-v0)
+from auvctl.env import OUTCOMES, REWARD_TERMS, make_config
+from auvctl.env.gym_env import AUVAvoidEnv
+from auvctl.env.vector import AUVAvoidVectorEnv, make_sb3_vec_env
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"scenario": "static"},
+        {"scenario": "high-speed", "risk": "dcpa"},
+        {"scenario": "low-speed", "risk": "tcpa", "current": "none"},
+    ],
+)
+def test_checkers_pass(kwargs):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = AUVAvoidEnv(**kwargs)
+    check_env(env)
+    sb3_check_env(env)
+
+
+def test_registered_with_gymnasium():
+    env = gym.make("auvctl/AUVAvoid-v0", scenario="low-speed", risk="cti", current="cmems-scs")
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs) and info["outcome"] == "running"
+    env.close()
+
+
+def _rollout(env, seed, steps=200, action_seed=0):
+    rng = np.random.default_rng(action_seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 3))
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+def test_same_seed_same_episode():
+    a = _rollout(AUVAvoidEnv(scenario="high-speed"), 7)
+    b = _rollout(AUVAvoidEnv(scenario="high-speed"), 7)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = _rollout(AUVAvoidEnv(scenario="high-speed"), 8)
+    assert not np.array_equal(a[0][0], c[0][0])
+
+
+def test_batched_equals_single_episode_by_episode():
+    n, steps, seed = 3, 400, 100
+    cfg = make_config("high-speed", time_limit=15.0)  # short episodes: autoresets happen
+    vec = AUVAvoidVectorEnv(num_envs=n, config=cfg)
+    singles = [AUVAvoidEnv(config=cfg) for _ in range(n)]
+    obs_v, _ = vec.reset(seed=seed)
+    for i, e in enumerate(singles):
+        e.reset(seed=seed + i)
+    rng = np.random.default_rng(0)
+    resets = 0
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, (n, 3))
+        obs_v, rew_v, term_v, trunc_v, info = vec.step(a)
+        for i, e in enumerate(singles):
+            o, r, te, tr, _ = e.step(a[i])
+            assert r == rew_v[i] and te == term_v[i] and tr == trunc_v[i]
+            if te or tr:
+                assert np.array_equal(info["final_obs"][i], o)
+                o, _ = e.reset()
+                resets += 1
+            assert np.array_equal(o, obs_v[i])
+    assert resets >= n  # episodes ended and restarted on both sides
+
+
+def test_hostile_actions_are_clipped_and_nan_rejected():
+    env = AUVAvoidEnv(scenario="static")
+    env.reset(seed=0)
+    for a in ([np.inf, -np.inf, 1e9], [1e9, 1e9, -1e9], [-1e300, 0, 0]):
+        obs, r, *_ = env.step(np.array(a))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    u = env.core.sim.u[0]
+    assert env.core.model.u_min[0] <= u[0] <= env.core.model.u_max[0]
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(4))
+
+
+def test_random_rollouts_never_crash_and_end_with_a_reason():
+    env = AUVAvoidEnv(scenario="high-speed")
+    rng = np.random.default_rng(3)
+    seen = set()
+    for ep in range(15):
+        obs, _ = env.reset(seed=1000 + ep)
+        while True:
+            obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 3))
+            assert env.observation_space.contains(obs)
+            terms = info["reward_terms"]
+            assert set(terms) == set(REWARD_TERMS)
+            assert r == pytest.approx(sum(terms.values()))
+            if term or trunc:
+                assert info["outcome"] in OUTCOMES and info["outcome"] != "running"
+                seen.add(info["outcome"])
+                break
+    assert seen  # some terminal reasons observed
+
+
+def _fresh(**kw):
+    env = AUVAvoidEnv(scenario="static", **kw)
+    env.reset(seed=5)
+    return env
+
+
+def test_collision_terminates():
+    env = _fresh()
+    c = env.core
+    x = c.sim.x[0]
+    c.obstacles.pos[0, 0] = x[:3] + 0.5  # inside the AUV
+    _, _, term, _, info = env.step(np.zeros(3))
+    assert term and info["outcome"] == "collision" and info["reward_terms"]["terminal"] < 0
+
+
+def test_goal_reached_terminates():
+    env = _fresh()
+    env.core.goal[0] = env.core.sim.x[0, :3] + [0.5, 0.0, 0.0]
+    _, _, term, _, info = env.step(np.zeros(3))
+    assert term and info["outcome"] == "success"
+    assert info["reward_terms"]["goal"] == env.config.reward.r_goal
+
+
+def test_leaving_the_workspace_terminates():
+    env = _fresh()
+    env.core.sim.x[0, 2] = env.config.scenario.box.z[0] - 1.0  # above the top of the box
+    _, _, term, _, info = env.step(np.zeros(3))
+    assert term and info["outcome"] == "left_workspace"
+
+
+def test_numerical_failure_terminates():
+    env = _fresh()
+    env.core.sim.x[0, 6] = 1e6  # runaway speed
+    _, _, term, _, info = env.step(np.zeros(3))
+    assert term and info["outcome"] == "numerical_failure"
+
+
+def test_time_limit_truncates():
+    env = AUVAvoidEnv(scenario="static", time_limit=1.0, current="none")
+    env.reset(seed=2)
+    ends = []
+    for _ in range(10):
+        _, _, term, trunc, info = env.step(np.array([0.0, 0.0, 0.0]))
+        ends.append(term or trunc)
+    assert trunc and not term and info["outcome"] == "timeout" and ends == [False] * 9 + [True]
+
+
+def test_info_carries_the_world_state():
+    env = _fresh()
+    _, _, _, _, info = env.step(np.zeros(3))
+    assert info["auv_state"].shape == (12,) and info["goal"].shape == (3,)
+    ob = info["obstacles"]
+    assert ob["pos"].shape[1] == 3 and ob["pos"].shape[0] == ob["radius"].shape[0] >= 1
+    assert info["current"].shape == (3,) and isinstance(info["current_valid"], bool)
+
+
+def test_risk_can_be_removed_from_the_observation():
+    a = _fresh()
+    b = _fresh(observation={"risk_in_obs": False})
+    oa, *_ = a.step(np.zeros(3))
+    ob, *_ = b.step(np.zeros(3))
+    risk_slots = [21 + 10 * s + 9 for s in range(5)]
+    assert np.all(ob[risk_slots] == 0.0)
+    mask = np.ones(oa.size, bool)
+    mask[risk_slots] = False
+    assert np.array_equal(oa[mask], ob[mask])
+
+
+def test_sb3_vec_env():
+    venv = make_sb3_vec_env(num_envs=4, scenario="static", time_limit=2.0, seed=0)
+    obs = venv.reset()
+    assert obs.shape == (4, venv.observation_space.shape[0])
+    done_seen = False
+    for _ in range(25):
+        venv.step_async(np.zeros((4, 3)))
+        obs, _, done, infos = venv.step_wait()
+        if done.any():
+            i = int(np.flatnonzero(done)[0])
+            assert "terminal_observation" in infos[i] and infos[i]["TimeLimit.truncated"]
+            done_seen = True
+    assert done_seen
+
+
+def test_bad_env_arguments():
+    with pytest.raises(ValueError, match="unknown scenario"):
+        AUVAvoidEnv(scenario="deep")
+    with pytest.raises(ValueError, match="unknown risk"):
+        AUVAvoidEnv(risk="ttc")
+    with pytest.raises(ValueError, match="unknown current"):
+        AUVAvoidEnv(current="tidal-bore")

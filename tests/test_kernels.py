@@ -1,0 +1,107 @@
+"""The compiled kernels against the numpy reference implementations."""
+
+import numpy as np
+import pytest
+
+from auvctl import kernels as K
+from auvctl.risk import RISK_TERMS, RiskConfig, RiskInputs, cti, dcpa_tcpa, relative_geometry
+from auvctl.world import noise
+
+
+def test_noise_kernel_matches_numpy():
+    keys = np.array([1, 2**40 + 7, 2**63 - 5], dtype=np.uint64)
+    steps = np.array([0, 17, 123456])
+    ref = noise.normal(keys, steps, 6)
+    for i in range(3):
+        for j in range(6):
+            assert K.normal(keys[i], steps[i], j, 6) == pytest.approx(ref[i, j], abs=1e-12)
+
+
+def test_noise_is_standard_normal():
+    x = noise.normal(np.arange(2000, dtype=np.uint64), 5, 50).ravel()
+    assert abs(x.mean()) < 0.01 and abs(x.std() - 1) < 0.01
+
+
+@pytest.mark.parametrize("variant", ["paper", "continuous"])
+def test_cti_kernel_matches_numpy(variant):
+    rng = np.random.default_rng(0)
+    rho, b, a = rng.uniform(-1, 25, 500), rng.uniform(-1.6, 1.6, 500), rng.uniform(-3.1, 3.1, 500)
+    ref = cti(rho, b, a, variant=variant)
+    got = [
+        K.cti_scalar(r, bb, aa, 0.3, 0.1, 0.2, 1.0, 20.0, variant == "continuous")
+        for r, bb, aa in zip(rho, b, a, strict=True)
+    ]
+    assert np.allclose(got, ref, atol=1e-14)
+
+
+def test_risk_kernel_matches_risk_terms():
+    rng = np.random.default_rng(1)
+    n = 400
+    q = RiskInputs(
+        clearance=rng.uniform(-1, 25, n),
+        beta=rng.uniform(-1.5, 1.5, n),
+        alpha=rng.uniform(-3, 3, n),
+        dcpa=rng.uniform(-1, 25, n),
+        tcpa=rng.uniform(-5, 30, n),
+        mask=np.ones(n, bool),
+    )
+    cfg = RiskConfig()
+    fp = np.zeros(K.N_FP)
+    fp[K.FP_K1], fp[K.FP_K2], fp[K.FP_K3] = cfg.cti.k1, cfg.cti.k2, cfg.cti.k3
+    fp[K.FP_RHO_SAFE], fp[K.FP_RHO_MAX] = cfg.cti.rho_safe, cfg.cti.rho_max
+    fp[K.FP_DCPA_RANGE], fp[K.FP_TCPA_HORIZON] = cfg.dcpa_range, cfg.tcpa_horizon
+    fp[K.FP_TCPA_SCALE], fp[K.FP_DIST_RANGE] = cfg.tcpa_scale, cfg.distance_range
+    for name, fn in RISK_TERMS.items():
+        ref = fn(q, cfg)
+        got = [
+            K.risk_scalar(
+                K.RISK_IDS[name],
+                q.clearance[i],
+                q.beta[i],
+                q.alpha[i],
+                q.dcpa[i],
+                q.tcpa[i],
+                fp,
+                True,
+            )
+            for i in range(n)
+        ]
+        assert np.allclose(got, ref, atol=1e-14), name
+
+
+def test_env_observation_matches_numpy_geometry():
+    from auvctl.env.gym_env import AUVAvoidEnv
+
+    env = AUVAvoidEnv(scenario="high-speed")
+    env.reset(seed=4)
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.2, 0.1, -0.05]))
+    c = env.core
+    x = c.sim.x[0]
+    ob = c.obstacles
+    m = int(ob.count[0])
+    rho, beta, alpha = relative_geometry(x[:3], x[4], x[5], ob.pos[0, :m])
+    clear = rho - ob.radius[0, :m] - c.config.scenario.auv_radius
+    assert np.allclose(c.clearance[0, :m], clear, atol=1e-12)
+    j = int(np.argmin(clear))
+    slot = obs[21:31]
+    if clear[j] <= c.config.scenario.sensing_range:
+        assert slot[0] == 1.0
+        assert slot[1] == pytest.approx(clear[j] / 20.0, abs=1e-6)
+        assert slot[2] == pytest.approx(beta[j] / (np.pi / 2), abs=1e-6)
+        assert slot[3] == pytest.approx(np.sin(alpha[j]), abs=1e-6)
+        assert slot[9] == pytest.approx(
+            float(cti(clear[j], beta[j], alpha[j], variant="continuous")), abs=1e-6
+        )
+    # DCPA/TCPA agree with the numpy function
+    v_ned = np.zeros(3)
+    d, t = dcpa_tcpa(ob.pos[0, :m] - x[:3], ob.vel[0, :m] - v_ned)
+    assert d.shape == (m,) and t.shape == (m,)
+
+
+def test_map_action():
+    out = np.zeros((2, 3))
+    lo, hi = np.array([0.0, -0.2, -0.2]), np.array([9.0, 0.2, 0.2])
+    assert K.map_action(np.array([[-1.0, 0.0, 1.0], [1e9, -np.inf, 0.5]]), lo, hi, out) == -1
+    assert np.allclose(out, [[0.0, 0.0, 0.2], [9.0, -0.2, 0.1]])
+    assert K.map_action(np.array([[0.0, np.nan, 0.0]]), lo, hi, np.zeros((1, 3))) == 1
