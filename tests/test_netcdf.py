@@ -142,5 +142,6 @@ def test_netcdf_current_option(tmp_path):
     p = _write(tmp_path / "c.nc")
     c = make_current(CurrentSpec("netcdf", {"path": str(p), "origin": (30.5, -69.5)}), 2)
     assert isinstance(c, GriddedCurrent)
+    assert c.grid.lat.min() >= 30.0 - 1e-9 and c.grid.lon.size == 6  # cropped around the box
     v, ok = c.sample(np.array([[0.0, 0.0, 5.0], [100.0, -50.0, 5.0]]), np.zeros(2))
     assert ok.all() and np.allclose(v[:, 1], 0.3)

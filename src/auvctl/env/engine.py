@@ -84,7 +84,7 @@ class AUVAvoidCore:
         self.n = n
         self.model = model or AUVModel()
         self.sim = Simulator(self.model, n=n, dt=sc.dt)
-        self.current = make_current(sc.current, n)
+        self.current = make_current(sc.current, n, sc.box)
         self.obstacles = ObstacleField(n, sc.k_max, sc.box)
         self.max_steps = round(sc.time_limit / sc.dt)
         self.obs_dim = observation_size(config.observation.k_nearest)

@@ -289,8 +289,11 @@ class CurrentSpec:
 CURRENT_NAMES = ("none", "uniform", "synthetic", "cmems-scs", "netcdf")
 
 
-def make_current(spec: CurrentSpec | str, n: int) -> CurrentModel:
-    """Build the current model for N environments from a spec or a bare name."""
+def make_current(spec: CurrentSpec | str, n: int, box: Box | None = None) -> CurrentModel:
+    """Build the current model for N environments from a spec or a bare name.
+
+    For a ``netcdf`` file with a fixed origin, the grid is cropped to the mission ``box``
+    around it (plus a 0.5 deg margin) unless ``lat_range``/``lon_range`` are given."""
     if isinstance(spec, str):
         spec = CurrentSpec(spec)
     kw = dict(spec.kwargs)
@@ -308,6 +311,13 @@ def make_current(spec: CurrentSpec | str, n: int) -> CurrentModel:
     if spec.name == "netcdf":
         if "path" not in kw:
             raise ValueError("the netcdf current needs path=FILE.nc")
+        origin = kw.get("origin", "random")
+        if not isinstance(origin, str) and "lat_range" not in kw and "lon_range" not in kw:
+            extent = float(np.max(np.abs(np.concatenate([(box or Box()).lo, (box or Box()).hi]))))
+            dlat = math.degrees(extent / EARTH_RADIUS_M) + 0.5
+            dlon = dlat / max(math.cos(math.radians(origin[0])), 1e-3)
+            kw["lat_range"] = (origin[0] - dlat, origin[0] + dlat)
+            kw["lon_range"] = (origin[1] - dlon, origin[1] + dlon)
         grid = load_current_grid(
             kw.pop("path"),
             time_policy=kw.pop("time_policy", "clamp"),
