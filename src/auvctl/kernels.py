@@ -300,9 +300,12 @@ def env_evaluate(
     risk,
     done,
     stepped,
+    cti_max,
 ):  # type: ignore[no-untyped-def]
     """Geometry, risk, observation, reward terms and outcome of every environment.
 
+    ``cti_max`` (N,) gets the continuous CTI of the most threatening detected obstacle,
+    whatever risk term the observation uses, so every method is scored on one scale.
     Writes ``obs`` (N, D), ``reward`` (N,), ``terms`` (N, 5: goal, progress, avoid, heading,
     terminal), ``outcome`` (N,: engine codes), ``min_clear``, ``risk_max``, ``goal_dist`` (N,),
     ``clearance`` and ``risk`` (N, K), ``done`` (N, 2: terminated, truncated).  With
@@ -339,6 +342,7 @@ def env_evaluate(
         # obstacles
         mc = np.inf
         rmax = 0.0
+        cmax = 0.0
         closing_max = 0.0
         for j in range(kmax):
             risk[i, j] = 0.0
@@ -379,6 +383,19 @@ def env_evaluate(
                 ex, ey, ez = dx + wx * tt, dy + wy * tt, dz + wz * tt
                 dcpa = math.sqrt(ex * ex + ey * ey + ez * ez) - rsum
                 rk = risk_scalar(rid, c, beta_k[j], alpha_k[j], dcpa, tcpa, fp, cont)
+                ck = cti_scalar(
+                    c,
+                    beta_k[j],
+                    alpha_k[j],
+                    fp[FP_K1],
+                    fp[FP_K2],
+                    fp[FP_K3],
+                    fp[FP_RHO_SAFE],
+                    fp[FP_RHO_MAX],
+                    True,
+                )
+                if ck > cmax:
+                    cmax = ck
                 risk[i, j] = rk
                 if rk > rmax:
                     rmax = rk
@@ -389,6 +406,7 @@ def env_evaluate(
                         closing_max = val
         min_clear[i] = mc
         risk_max[i] = rmax
+        cti_max[i] = cmax
         # goal
         gx, gy, gz = goal[i, 0] - px, goal[i, 1] - py, goal[i, 2] - pz
         gd = math.sqrt(gx * gx + gy * gy + gz * gz)

@@ -103,6 +103,7 @@ class AUVAvoidCore:
         self._terms = np.zeros((n, len(REWARD_TERMS)))
         self.min_clearance = np.zeros(n)
         self.risk_max = np.zeros(n)
+        self.cti_max = np.zeros(n)
         self.goal_dist = np.zeros(n)
         self.clearance = np.zeros((n, sc.k_max))
         self.risk = np.zeros((n, sc.k_max))
@@ -211,6 +212,7 @@ class AUVAvoidCore:
             self.risk,
             self._done,
             stepped,
+            self.cti_max,
         )
 
     def refresh(self) -> None:
@@ -246,6 +248,7 @@ class AUVAvoidCore:
             "current_valid": bool(self.vc_valid[i]),
             "min_clearance": float(self.min_clearance[i]),
             "risk_max": float(self.risk_max[i]),
+            "cti_max": float(self.cti_max[i]),
             "goal_distance": float(self.goal_dist[i]),
             "episode_seed": int(self.episode_seed[i]),
         }

@@ -94,6 +94,7 @@ class _Batch:
             "obstacle_active": ob.active.copy(),
             "min_clearance": c.min_clearance.copy(),
             "risk_max": c.risk_max.copy(),
+            "cti_max": c.cti_max.copy(),
             "goal_distance": c.goal_dist.copy(),
         }
 

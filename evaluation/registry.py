@@ -1,0 +1,86 @@
+"""Method names -> controller factories, resolved lazily.
+
+Built-in methods point at ``module:function`` strings, so listing them imports nothing;
+third-party controllers join through the entry-point group ``auvctl.controllers``
+(``name = "package.module:factory"``, see docs/controllers.md).  A factory takes keyword
+options and returns a :class:`~auvctl.control.Controller`.  A method whose code or
+weights do not exist yet raises :class:`MethodUnavailable` with a one-line reason.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any
+
+from auvctl.control.base import Controller
+
+ENTRY_POINT_GROUP = "auvctl.controllers"
+
+#: the paper's methods and the reference controller, in report order
+BUILTIN: dict[str, str] = {
+    "hdao": "auvctl.hdao.methods:make_hdao",
+    "rmpc": "auvctl.baselines.rmpc:make_controller",
+    "capf-td3": "auvctl.baselines.capf_td3:make_controller",
+    "hdao-co": "auvctl.hdao.methods:make_hdao_co",
+    "ppo": "auvctl.hdao.methods:make_ppo",
+    "hdao-dcpa": "auvctl.hdao.methods:make_hdao_dcpa",
+    "hdao-tcpa": "auvctl.hdao.methods:make_hdao_tcpa",
+    "apf": "auvctl.baselines.apf:make_controller",
+}
+
+
+class MethodUnavailable(RuntimeError):
+    """The method cannot run here (not implemented yet, or its weights are missing)."""
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A resolvable method: name, ``module:function`` target, options for the factory."""
+
+    name: str
+    target: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def load_factory(self) -> Callable[..., Controller]:
+        mod_name, _, func = self.target.partition(":")
+        try:
+            mod = importlib.import_module(mod_name)
+        except ImportError as exc:
+            raise MethodUnavailable(f"{self.name}: cannot import {mod_name} ({exc})") from None
+        fn = getattr(mod, func, None)
+        if fn is None:
+            raise MethodUnavailable(f"{self.name}: not implemented yet ({self.target} missing)")
+        return fn  # type: ignore[no-any-return]
+
+    def make(self) -> Controller:
+        """Build the controller (raises MethodUnavailable)."""
+        ctrl = self.load_factory()(**self.options)
+        if not isinstance(ctrl, Controller):
+            raise MethodUnavailable(f"{self.name}: factory did not return an auvctl Controller")
+        return ctrl
+
+
+def _entry_points() -> dict[str, str]:
+    out: dict[str, str] = {}
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        out[ep.name] = ep.value
+    return out
+
+
+def available_methods() -> dict[str, str]:
+    """Every known method name -> target (built-ins first, then entry points)."""
+    methods = dict(BUILTIN)
+    for name, target in _entry_points().items():
+        methods.setdefault(name, target)
+    return methods
+
+
+def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
+    """The spec of method ``name`` (ValueError for an unknown name)."""
+    methods = available_methods()
+    if name not in methods:
+        raise ValueError(f"unknown method {name!r}; known: {', '.join(methods)}")
+    return MethodSpec(name, methods[name], dict(options or {}))
