@@ -13,7 +13,7 @@ help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
 	@echo "make test      lint and run the default test suite"
 	@echo "make test-all  also the slow tests"
-	@echo "make compare   the main job (today: a short built-in demo run)"
+	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
 	@echo "make bench     print performance figures"
 
 setup: $(STAMP)
@@ -35,7 +35,7 @@ test-all: setup lint
 	$(VENV)/bin/pytest -m "slow or not slow"
 
 compare: setup
-	$(VENV)/bin/auvctl demo --out runs/latest
+	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest
 
 bench: setup
 	$(VENV)/bin/auvctl bench sim

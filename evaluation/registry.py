@@ -49,17 +49,23 @@ class MethodSpec:
         try:
             mod = importlib.import_module(mod_name)
         except ImportError as exc:
-            raise MethodUnavailable(f"{self.name}: cannot import {mod_name} ({exc})") from None
+            raise MethodUnavailable(
+                f"{self.name} unavailable: cannot import {mod_name} ({exc})"
+            ) from None
         fn = getattr(mod, func, None)
         if fn is None:
-            raise MethodUnavailable(f"{self.name}: not implemented yet ({self.target} missing)")
+            raise MethodUnavailable(
+                f"{self.name} unavailable: not implemented yet ({self.target} missing)"
+            )
         return fn  # type: ignore[no-any-return]
 
     def make(self) -> Controller:
         """Build the controller (raises MethodUnavailable)."""
         ctrl = self.load_factory()(**self.options)
         if not isinstance(ctrl, Controller):
-            raise MethodUnavailable(f"{self.name}: factory did not return an auvctl Controller")
+            raise MethodUnavailable(
+                f"{self.name} unavailable: its factory did not return an auvctl Controller"
+            )
         return ctrl
 
 

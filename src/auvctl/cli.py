@@ -17,6 +17,14 @@ from auvctl.errors import UserError
 #: name -> (help line, "module:function" that adds the subcommand's arguments and
 #: returns the function that runs it)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "compare": (
+        "run methods through the same episodes; tables, figures, report",
+        "auvctl.evaluation.cli:register_compare",
+    ),
+    "report": (
+        "regenerate tables and figures from a compare folder",
+        "auvctl.evaluation.cli:register_report",
+    ),
     "simulate": (
         "open-loop simulation with constant inputs, written as CSV",
         "auvctl.commands.simulate:register",

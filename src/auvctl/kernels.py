@@ -516,7 +516,7 @@ def env_evaluate(
 
 @njit(cache=True)
 def advance_clock(t, steps, dt):  # type: ignore[no-untyped-def]
-    """``t += dt``, ``steps += 1`` for every environment."""
+    """``steps += 1``, ``t = steps dt`` for every environment (no drift from summing dt)."""
     for i in range(t.shape[0]):
-        t[i] += dt
         steps[i] += 1
+        t[i] = steps[i] * dt

@@ -1,0 +1,93 @@
+"""``auvctl compare`` and ``auvctl report``: argument set-up and run functions."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from auvctl.errors import UserError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    return v
+
+
+def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument(
+        "--scenarios",
+        default="all",
+        help="comma-separated: static,low-speed,high-speed, or all (default)",
+    )
+    sp.add_argument("--runs", type=_positive_int, default=100, help="episodes per scenario")
+    sp.add_argument("--methods", default="all", help="comma-separated method names, or all")
+    sp.add_argument("--seed", type=_positive_int, default=2026, help="base seed (default 2026)")
+    sp.add_argument("--out", default="runs/latest", help="output folder (default runs/latest)")
+    sp.add_argument(
+        "--workers", type=_positive_int, default=0, help="worker processes (default: one per core)"
+    )
+    sp.add_argument("--executor", default="process", help="process (default) or ray")
+    sp.add_argument(
+        "--resume",
+        action="store_true",
+        help="require an existing run in --out (resuming is automatic anyway)",
+    )
+    sp.add_argument(
+        "--trajectories",
+        type=_positive_int,
+        default=3,
+        help="runs per method and scenario whose trajectories are saved (default 3)",
+    )
+    sp.add_argument("--no-progress", action="store_true", help="no progress output")
+    return run_compare_cli
+
+
+def run_compare_cli(args: argparse.Namespace) -> int:
+    from auvctl.evaluation.compare import CompareSettings, parse_list, run_compare
+    from auvctl.evaluation.registry import available_methods
+    from auvctl.world.scenarios import SCENARIOS
+
+    if args.runs < 1:
+        raise UserError("--runs must be at least 1")
+    s = CompareSettings(
+        scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
+        methods=parse_list(args.methods, available_methods(), "methods"),
+        runs=args.runs,
+        seed=args.seed,
+        out=Path(args.out),
+        workers=args.workers,
+        executor=args.executor,
+        resume=args.resume,
+        trajectory_runs=args.trajectories,
+        progress=not args.no_progress,
+    )
+    res = run_compare(s, log=lambda m: sys.stderr.write(m + "\n"))
+    if not res["episodes_total"]:
+        raise UserError("no method could run (see the lines above)")
+    print(
+        f"compare: {res['episodes_run']} episodes run, {res['episodes_total']} in "
+        f"{s.out}/episodes.csv, {res['wall_s']:.1f} s with {res['workers']} workers; "
+        f"report in {s.out}/report.md"
+    )
+    return 0
+
+
+def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("folder", help="a folder written by auvctl compare")
+    return run_report_cli
+
+
+def run_report_cli(args: argparse.Namespace) -> int:
+    from auvctl.evaluation.report import write_report
+
+    folder = Path(args.folder)
+    if not folder.is_dir():
+        raise UserError(f"{folder} is not a folder written by auvctl compare")
+    write_report(folder)
+    print(f"report: regenerated tables and figures in {folder}")
+    return 0

@@ -1,0 +1,432 @@
+"""``auvctl compare``: every method through the same episodes, written durably, resumable.
+
+Episode i of scenario S gets the seed ``episode_seed("compare", base_seed, S, i)``
+(:mod:`auvctl.seeds`) for every method: common random numbers, so the methods are
+compared on identical worlds and paired tests apply.  Each finished episode is appended
+to ``episodes.csv`` and fsynced; rerunning the same command in the same folder skips what
+is there.  At the end the files are rewritten in a fixed order, so the same command gives
+byte-identical ``episodes.csv`` and ``summary.csv`` whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvctl import __version__
+from auvctl.errors import UserError
+from auvctl.evaluation.metrics import METRIC_COLUMNS
+from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, available_methods, resolve
+from auvctl.evaluation.runner import EpisodeResult, EpisodeTask, run_episode
+from auvctl.seeds import episode_seed
+from auvctl.world.scenarios import SCENARIOS, Scenario, get_scenario
+
+EPISODE_COLUMNS = (
+    "method",
+    "scenario",
+    "run",
+    "seed",
+    "outcome",
+    "reason",
+    "success",
+    *METRIC_COLUMNS,
+    "controller_stats",
+    "config_hash",
+)
+TIMING_COLUMNS = (
+    "method",
+    "scenario",
+    "run",
+    "steps",
+    "act_median_us",
+    "act_p99_us",
+    "env_step_mean_us",
+    "episode_wall_s",
+    "harness_overhead",
+)
+
+
+@dataclass
+class CompareSettings:
+    """What ``auvctl compare`` was asked to do."""
+
+    scenarios: list[str]
+    methods: list[str]
+    runs: int = 100
+    seed: int = 2026
+    out: Path = Path("runs/latest")
+    workers: int = 0  # 0: one per core
+    executor: str = "process"
+    resume: bool = False
+    trajectory_runs: int = 3  # runs per (method, scenario) whose trajectories are saved
+    progress: bool = True
+    method_options: dict[str, dict[str, Any]] | None = None
+    scenario_overrides: dict[str, Any] | None = None  # e.g. held-out conditions
+
+
+def parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
+    """Comma-separated names or ``all`` -> list, checked against ``known``."""
+    known = list(known)
+    if text.strip() == "all":
+        return known
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise UserError(f"--{what} is empty; give names separated by commas, or all")
+    for it in items:
+        if it not in known:
+            raise UserError(f"unknown {what[:-1]} {it!r}; choose from {', '.join(known)} or all")
+    return list(dict.fromkeys(items))
+
+
+def _git_commit() -> str:
+    try:
+        here = Path(__file__).resolve().parent
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _hash(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def episode_config(spec: MethodSpec, sc: Scenario, base_seed: int) -> dict[str, Any]:
+    """Everything that determines an episode's row (its hash is stored per row)."""
+    return {
+        "method": spec.name,
+        "target": spec.target,
+        "options": spec.options,
+        "scenario": sc.as_dict(),
+        "base_seed": base_seed,
+        "auvctl": __version__,
+    }
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else repr(v)
+    return str(v)
+
+
+def _read_rows(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
+    """Rows of a CSV written by this module; an incomplete last line (a killed run) is
+    dropped."""
+    if not path.exists():
+        return []
+    text = path.read_text()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    if not lines:
+        return []
+    reader = csv.DictReader(io.StringIO("".join(lines)))
+    if tuple(reader.fieldnames or ()) != columns:
+        raise UserError(
+            f"{path} was not written by this auvctl version (columns differ); use another --out"
+        )
+    return [r for r in reader if None not in r.values() and len(r) == len(columns)]
+
+
+def _write_rows(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([_fmt(r[c]) for c in columns])
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class _Appender:
+    """Appends rows durably (flush + fsync per row)."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
+        self.columns = columns
+        new = not path.exists()
+        self.fh = path.open("a", newline="")
+        self.w = csv.writer(self.fh, lineterminator="\n")
+        if new:
+            self.w.writerow(columns)
+
+    def add(self, row: dict[str, Any]) -> None:
+        self.w.writerow([_fmt(row[c]) for c in self.columns])
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+class _Progress:
+    """A rich progress bar on a terminal, plain lines otherwise."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.done = total, 0
+        self.enabled = enabled and total > 0
+        self.t0 = time.time()
+        self.last = 0.0
+        self.bar = None
+        if self.enabled and sys.stderr.isatty():
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(
+                TextColumn("compare"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeRemainingColumn(),
+                transient=False,
+            )
+            self.task = self.bar.add_task("episodes", total=total)
+            self.bar.start()
+
+    def advance(self) -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.update(self.task, advance=1)
+            return
+        now = time.time()
+        if now - self.last >= 5.0 or self.done == self.total:
+            self.last = now
+            el = now - self.t0
+            eta = el / self.done * (self.total - self.done)
+            sys.stderr.write(
+                f"compare: {self.done}/{self.total} episodes "
+                f"({100 * self.done / self.total:.0f} %), elapsed {el:.0f} s, "
+                f"ETA {eta:.0f} s\n"
+            )
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _executor(
+    kind: str, workers: int
+) -> tuple[Callable[[list[EpisodeTask]], Iterable[EpisodeResult]], Callable[[], None]]:
+    """(map-as-completed function, shutdown) for the chosen executor."""
+    if workers == 1 and kind == "process":
+        return (lambda tasks: (run_episode(t) for t in tasks)), (lambda: None)
+    if kind == "process":
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+        def run(tasks: list[EpisodeTask]) -> Iterable[EpisodeResult]:
+            futs = [pool.submit(run_episode, t) for t in tasks]
+            for f in as_completed(futs):
+                yield f.result()
+
+        return run, (lambda: pool.shutdown(wait=False, cancel_futures=True))
+    if kind == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise UserError("--executor ray needs Ray: pip install 'auvctl[ray]'") from None
+        started = False
+        if not ray.is_initialized():
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            started = True
+        remote = ray.remote(run_episode)
+
+        def run_ray(tasks: list[EpisodeTask]) -> Iterable[EpisodeResult]:
+            pending = [remote.remote(t) for t in tasks]
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                yield ray.get(done[0])
+
+        return run_ray, (lambda: ray.shutdown() if started else None)
+    raise UserError(f"unknown --executor {kind!r}; choose process or ray")
+
+
+def _check_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UserError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
+
+
+def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run (or resume) a comparison into ``s.out``; returns a summary dict."""
+    if s.runs < 1:
+        raise UserError("--runs must be at least 1")
+    if s.workers < 0:
+        raise UserError("--workers must be 0 (one per core) or more")
+    if s.trajectory_runs < 0:
+        raise UserError("--trajectories must be 0 or more")
+    workers = s.workers or (os.cpu_count() or 1)
+    out = Path(s.out)
+    _check_out(out)
+    scen_objs = []
+    for name in s.scenarios:
+        sc = get_scenario(name)
+        if s.scenario_overrides:
+            sc = sc.with_overrides(**s.scenario_overrides)
+        scen_objs.append(sc)
+
+    specs: list[MethodSpec] = []
+    unavailable: dict[str, str] = {}
+    for name in s.methods:
+        spec = resolve(name, (s.method_options or {}).get(name))
+        try:
+            spec.make().close()
+            specs.append(spec)
+        except MethodUnavailable as exc:
+            unavailable[name] = str(exc)
+            log(f"method {exc}")
+
+    run_meta = {
+        "experiment_hash": _hash(
+            {
+                "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
+                "seed": s.seed,
+                "auvctl": __version__,
+                "method_options": s.method_options or {},
+            }
+        ),
+        "auvctl_version": __version__,
+        "base_seed": s.seed,
+        "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
+    }
+    meta_path = out / "run.json"
+    ep_path, tm_path = out / "episodes.csv", out / "timing.csv"
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if old.get("experiment_hash") != run_meta["experiment_hash"]:
+            raise UserError(
+                f"{out} holds a comparison with a different configuration "
+                f"(seed, scenario parameters or auvctl version); use another --out"
+            )
+    elif s.resume:
+        raise UserError(f"--resume: {out} holds no comparison to resume")
+    existing = _read_rows(ep_path, EPISODE_COLUMNS)
+    existing_t = _read_rows(tm_path, TIMING_COLUMNS)
+    done_keys = {(r["method"], r["scenario"], int(r["run"])) for r in existing}
+    _write_rows(ep_path, EPISODE_COLUMNS, existing)  # drop a torn last line, if any
+    _write_rows(
+        tm_path,
+        TIMING_COLUMNS,
+        [r for r in existing_t if (r["method"], r["scenario"], int(r["run"])) in done_keys],
+    )
+    meta = dict(run_meta)
+    meta.update(
+        {
+            "command": " ".join(sys.argv),
+            "git_commit": _git_commit(),
+            "methods": [sp.name for sp in specs],
+            "unavailable": unavailable,
+            "runs": s.runs,
+        }
+    )
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        meta["methods"] = list(dict.fromkeys([*old.get("methods", []), *meta["methods"]]))
+        meta["runs"] = max(int(old.get("runs", 0)), s.runs)
+    meta_path.write_text(json.dumps(meta, indent=1, sort_keys=True, default=str) + "\n")
+
+    tasks = []
+    for sc in scen_objs:
+        for spec in specs:
+            h = _hash(episode_config(spec, sc, s.seed))
+            for i in range(s.runs):
+                if (spec.name, sc.name, i) in done_keys:
+                    continue
+                tasks.append(
+                    EpisodeTask(
+                        spec,
+                        sc,
+                        i,
+                        episode_seed("compare", s.seed, sc.name, i),
+                        record_trajectory=i < s.trajectory_runs,
+                        config_hash=h,
+                    )
+                )
+    if done_keys:
+        log(f"resuming: {len(done_keys)} episodes already in {ep_path}, {len(tasks)} to run")
+    ep_app, tm_app = _Appender(ep_path, EPISODE_COLUMNS), _Appender(tm_path, TIMING_COLUMNS)
+    prog = _Progress(len(tasks), s.progress)
+    run, shutdown = _executor(s.executor, workers)
+    t0 = time.time()
+    n_done = 0
+    try:
+        for res in run(tasks):
+            if res.trajectory is not None:
+                d = out / "trajectories" / res.row["method"] / res.row["scenario"]
+                d.mkdir(parents=True, exist_ok=True)
+                tmp = d / f"run{res.row['run']:04d}.tmp.npz"
+                np.savez_compressed(tmp, **res.trajectory)
+                os.replace(tmp, d / f"run{res.row['run']:04d}.npz")
+            ep_app.add(res.row)
+            tm_app.add(res.timing)
+            n_done += 1
+            prog.advance()
+    except KeyboardInterrupt:
+        prog.close()
+        shutdown()
+        ep_app.close()
+        tm_app.close()
+        raise UserError(
+            f"interrupted: {len(done_keys) + n_done} episodes are saved in {out}; "
+            "run the same command again to resume"
+        ) from None
+    finally:
+        prog.close()
+        ep_app.close()
+        tm_app.close()
+    shutdown()
+    wall = time.time() - t0
+    # fixed order: scenario order, method order, run
+    order_s = {n: i for i, n in enumerate(SCENARIOS)}
+    order_m = {n: i for i, n in enumerate(available_methods())}
+
+    def key(r: dict[str, Any]) -> tuple[int, int, str, int]:
+        return (
+            order_s.get(r["scenario"], 99),
+            order_m.get(r["method"], 99),
+            r["method"],
+            int(r["run"]),
+        )
+
+    rows = sorted(_read_rows(ep_path, EPISODE_COLUMNS), key=key)
+    _write_rows(ep_path, EPISODE_COLUMNS, rows)
+    _write_rows(tm_path, TIMING_COLUMNS, sorted(_read_rows(tm_path, TIMING_COLUMNS), key=key))
+    from auvctl.evaluation.report import write_report
+
+    write_report(out)
+    return {
+        "episodes_run": n_done,
+        "episodes_total": len(rows),
+        "wall_s": wall,
+        "workers": workers,
+        "unavailable": unavailable,
+    }
