@@ -237,7 +237,7 @@ def _executor(
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
 
         def run(tasks: list[EpisodeTask]) -> Iterable[EpisodeResult]:
             futs = [pool.submit(run_episode, t) for t in tasks]
@@ -264,6 +264,13 @@ def _executor(
 
         return run_ray, (lambda: ray.shutdown() if started else None)
     raise UserError(f"unknown --executor {kind!r}; choose process or ray")
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which saves what finished and stops them."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _check_out(out: Path) -> None:
@@ -303,7 +310,7 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
             specs.append(spec)
         except MethodUnavailable as exc:
             unavailable[name] = str(exc)
-            log(f"method {exc}")
+            log(str(exc))
 
     run_meta = {
         "experiment_hash": _hash(
@@ -395,10 +402,11 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         shutdown()
         ep_app.close()
         tm_app.close()
-        raise UserError(
+        log(
             f"interrupted: {len(done_keys) + n_done} episodes are saved in {out}; "
             "run the same command again to resume"
-        ) from None
+        )
+        raise
     finally:
         prog.close()
         ep_app.close()

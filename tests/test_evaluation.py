@@ -1,0 +1,282 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvctl.evaluation import registry
+from auvctl.evaluation.compare import CompareSettings, run_compare
+from auvctl.evaluation.metrics import Recorder, episode_metrics
+from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, resolve
+from auvctl.evaluation.runner import EpisodeTask, run_episode
+from auvctl.evaluation.stats import (
+    bootstrap_mean_ci,
+    mcnemar_exact,
+    paired_bootstrap_ci,
+    wilcoxon_p,
+    wilson_interval,
+)
+from auvctl.seeds import episode_seed
+from auvctl.world import get_scenario
+
+FILES = (
+    "episodes.csv",
+    "summary.csv",
+    "paired.csv",
+    "timing.csv",
+    "run.json",
+    "report.md",
+    "table4.tex",
+    "table5.tex",
+    "table6.tex",
+    "table_all.tex",
+    "fig4_radar.png",
+    "fig4_radar.pdf",
+    "fig6_trajectories.png",
+    "fig6_trajectories.pdf",
+)
+
+
+def _compare(out, workers=1, runs=2, scenarios=("static", "high-speed"), methods=("apf",), **kw):
+    s = CompareSettings(
+        scenarios=list(scenarios),
+        methods=list(methods),
+        runs=runs,
+        out=out,
+        workers=workers,
+        progress=False,
+        trajectory_runs=1,
+        **kw,
+    )
+    return run_compare(s, log=lambda m: None)
+
+
+def test_small_compare_writes_every_file(tmp_path):
+    res = _compare(tmp_path / "a")
+    assert res["episodes_total"] == 4
+    for f in FILES:
+        assert (tmp_path / "a" / f).stat().st_size > 0, f
+    assert (tmp_path / "a" / "trajectories" / "apf" / "static" / "run0000.npz").exists()
+    tex = (tmp_path / "a" / "table4.tex").read_text()
+    assert "not run here: HDAO, RMPC, C-APF-TD3" in tex
+    assert "APF" in (tmp_path / "a" / "table_all.tex").read_text()
+
+
+def test_same_seed_byte_identical_and_workers_do_not_matter(tmp_path):
+    _compare(tmp_path / "w1", workers=1)
+    _compare(tmp_path / "w2", workers=2)
+    _compare(tmp_path / "w1b", workers=1)
+    for f in ("episodes.csv", "summary.csv", "paired.csv"):
+        a = (tmp_path / "w1" / f).read_bytes()
+        assert a == (tmp_path / "w2" / f).read_bytes() == (tmp_path / "w1b" / f).read_bytes(), f
+    other = tmp_path / "s"
+    _compare(other, seed=7)
+    assert (other / "episodes.csv").read_bytes() != (tmp_path / "w1" / "episodes.csv").read_bytes()
+
+
+def test_episode_seeds_are_shared_by_methods_and_kept_apart_by_purpose():
+    assert episode_seed("compare", 2026, "static", 3) == episode_seed("compare", 2026, "static", 3)
+    seeds = {
+        episode_seed("compare", 2026, s, i) for s in ("static", "low-speed") for i in range(50)
+    }
+    train = {
+        episode_seed("train-eval", 2026, s, i) for s in ("static", "low-speed") for i in range(50)
+    }
+    assert len(seeds) == 100 and not seeds & train
+    with pytest.raises(ValueError):
+        episode_seed("tuning", 1, "static", 0)
+
+
+def test_resume_after_sigkill_gives_the_same_files(tmp_path):
+    ref = tmp_path / "ref"
+    _compare(ref, runs=4, scenarios=("static",))
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "auvctl.cli",
+        "compare",
+        "--scenarios",
+        "static",
+        "--runs",
+        "4",
+        "--methods",
+        "apf",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--trajectories",
+        "1",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ep = out / "episodes.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if ep.exists() and len(ep.read_text().splitlines()) >= 3:  # header + 2 episodes
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with ep.open("a") as fh:  # a torn last line, as a kill mid-write would leave
+        fh.write("apf,static,3,123,succ")
+    rows_before = len(ep.read_text().splitlines())
+    assert rows_before < 6  # it really was interrupted
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    for f in ("episodes.csv", "summary.csv"):
+        assert (out / f).read_bytes() == (ref / f).read_bytes(), f
+
+
+def test_a_different_config_in_the_same_folder_is_an_error(tmp_path):
+    from auvctl.errors import UserError
+
+    _compare(tmp_path / "c", runs=1, scenarios=("static",))
+    with pytest.raises(UserError, match="different configuration"):
+        _compare(tmp_path / "c", runs=1, scenarios=("static",), seed=99)
+    # more runs with the same configuration extend the run instead
+    res = _compare(tmp_path / "c", runs=2, scenarios=("static",))
+    assert res["episodes_run"] == 1 and res["episodes_total"] == 2
+
+
+def test_unavailable_methods_are_reported_and_skipped(tmp_path):
+    lines = []
+    s = CompareSettings(
+        scenarios=["static"],
+        methods=["apf", "rmpc"],
+        runs=1,
+        out=tmp_path / "u",
+        workers=1,
+        progress=False,
+    )
+    res = run_compare(s, log=lines.append)
+    assert res["episodes_total"] == 1
+    assert any(ln.startswith("rmpc unavailable") for ln in lines)
+    assert "rmpc" in res["unavailable"]
+
+
+def _task(target, scenario="static", seed=5):
+    return EpisodeTask(MethodSpec("t", target), get_scenario(scenario), 0, seed)
+
+
+def test_controller_errors_become_outcomes():
+    r = run_episode(_task("fake_controllers:make_raising"))
+    assert r.row["outcome"] == "controller_error" and "solver exploded" in r.row["reason"]
+    r = run_episode(_task("fake_controllers:make_nans"))
+    assert r.row["outcome"] == "controller_error" and "NaN" in r.row["reason"]
+    r = run_episode(_task("fake_controllers:make_straight"))
+    assert r.row["outcome"] in ("collision", "left_workspace", "timeout", "success")
+
+
+def test_registry_names_entry_points_and_errors(monkeypatch):
+    for name in ("rmpc", "capf-td3", "ppo", "hdao", "hdao-co", "hdao-dcpa", "hdao-tcpa", "apf"):
+        assert name in registry.available_methods()
+    with pytest.raises(ValueError, match="unknown method"):
+        resolve("mpc-9000")
+    monkeypatch.setattr(
+        registry, "_entry_points", lambda: {"mine": "fake_controllers:make_straight"}
+    )
+    assert resolve("mine").make().name == "straight"
+    with pytest.raises(MethodUnavailable, match="not implemented"):
+        MethodSpec("x", "fake_controllers:make_nothing").make()
+
+
+def test_metrics_on_a_hand_built_trajectory():
+    rec = Recorder(10)
+    rud = np.radians([0.0, 2.0, -1.0, -1.0, 3.0])
+    for k, d in enumerate(rud):
+        rec.record(
+            {
+                "auv_state": np.r_[k * 1.0, 0, 10, 0, 0, 0, 1.0, 0, 0, 0, 0, 0],
+                "applied_input": np.array([4.0, d, 0.0]),
+                "current": np.zeros(3),
+                "min_clearance": 5.0 - k,
+                "cti_max": 0.1 * k,
+                "t": 0.1 * k,
+            }
+        )
+    m = episode_metrics(rec, 0.1)
+    assert m["rud_tv_deg"] == pytest.approx(2 + 3 + 0 + 4)
+    assert m["rud_max_step_deg"] == pytest.approx(4)
+    assert m["min_dis_m"] == pytest.approx(1.0) and m["time_s"] == pytest.approx(0.4)
+    assert m["path_m"] == pytest.approx(4.0) and m["peak_cti"] == pytest.approx(0.4)
+    assert m["energy_j"] == pytest.approx(4 * 4.0 * 1.0 * 0.1)
+
+
+def test_wilson_and_paired_statistics():
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+    lo, hi = wilson_interval(10, 10)
+    assert lo == pytest.approx(0.7225, abs=1e-4) and hi == pytest.approx(1.0)
+    assert wilson_interval(0, 10)[0] == 0.0
+    a = np.array([1] * 20 + [0] * 5, bool)
+    b = np.array([1] * 20 + [1] * 5, bool)
+    assert mcnemar_exact(a, b) == pytest.approx(0.0625)
+    assert mcnemar_exact(a, a) == 1.0
+    x = np.arange(30.0)
+    assert wilcoxon_p(x + 5, x) < 1e-5 and bootstrap_mean_ci(x, seed=1) == bootstrap_mean_ci(
+        x, seed=1
+    )
+    mean, lo, hi = paired_bootstrap_ci(x + 2, x)
+    assert mean == pytest.approx(2) and lo == pytest.approx(2) and hi == pytest.approx(2)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["compare", "--methods", "nope"],
+        ["compare", "--scenarios", "deep-sea"],
+        ["compare", "--runs", "0"],
+        ["compare", "--runs", "many"],
+        ["compare", "--out", "/proc/forbidden/dir", "--methods", "apf", "--runs", "1"],
+        ["compare", "--executor", "slurm", "--methods", "apf", "--runs", "1"],
+        ["report", "/nonexistent/folder"],
+    ],
+)
+def test_compare_bad_input_one_line_exit_2(args, tmp_path):
+    p = subprocess.run(
+        [sys.executable, "-m", "auvctl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+
+
+def test_report_regenerates_from_episodes(tmp_path):
+    out = tmp_path / "r"
+    _compare(out, runs=2, scenarios=("static",))
+    before = (out / "summary.csv").read_bytes()
+    for f in ("summary.csv", "table4.tex", "report.md", "fig4_radar.png"):
+        (out / f).unlink()
+    from auvctl.cli import main
+
+    assert main(["report", str(out)]) == 0
+    assert (out / "summary.csv").read_bytes() == before
+    assert (out / "fig4_radar.png").exists() and (out / "report.md").exists()
+
+
+def test_ray_executor_matches_process_pool(tmp_path):
+    pytest.importorskip("ray")
+    import ray
+
+    _compare(tmp_path / "p", runs=2, scenarios=("static",))
+    try:
+        _compare(tmp_path / "ray", runs=2, scenarios=("static",), executor="ray", workers=2)
+    finally:
+        if ray.is_initialized():
+            ray.shutdown()
+    assert (tmp_path / "ray" / "episodes.csv").read_bytes() == (
+        tmp_path / "p" / "episodes.csv"
+    ).read_bytes()
+    assert not ray.is_initialized()
+    _ = os  # imported for the signal test's platform
+    _ = Path
