@@ -19,6 +19,7 @@ from auvctl.errors import UserError
 TARGETS: dict[str, str] = {
     "sim": "auvctl.sim.bench:bench_sim",
     "env": "auvctl.env.bench:bench_env",
+    "mpc": "auvctl.baselines.rmpc.bench:bench_mpc",
 }
 
 

@@ -365,3 +365,38 @@ def load_batch_function(lib: Path) -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr]:
     fn._auvctl_dll = dll  # keep the library alive
     run._auvctl_dll = dll
     return fn, run
+
+
+def compiled_function(fn: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> ca.Function:
+    """``fn`` compiled to C by CasADi's generator, cached by content hash, loaded back with
+    ``casadi.external``: same inputs and outputs, many times faster than the CasADi VM.
+    Falls back to ``fn`` itself where no C compiler works (``AUVCTL_CODEGEN=off`` too)."""
+    import logging
+
+    if os.environ.get("AUVCTL_CODEGEN") == "off":
+        return fn
+    cc = find_compiler()
+    if cc is None:
+        logging.getLogger(__name__).warning(
+            "auvctl: no C compiler; %s runs in the CasADi VM", fn.name()
+        )
+        return fn
+    with tempfile.TemporaryDirectory() as tmp:
+        name = f"{fn.name()}.c"
+        cg = ca.CodeGenerator(name, {"with_header": False})
+        cg.add(fn)
+        cg.generate(tmp + os.sep)
+        src = Path(tmp, name).read_text()
+    key = hashlib.sha256(
+        "\n".join([src, cc, " ".join(flags), ca.__version__]).encode()
+    ).hexdigest()[:20]
+    lib = cache_dir() / "codegen" / f"{fn.name()}_ext_{key}.so"
+    if not lib.exists():
+        try:
+            _build(src, cc, (*flags, "-fPIC", "-shared"), ("-lm",), lib)
+        except CompileError as exc:
+            logging.getLogger(__name__).warning(
+                "auvctl: %s; %s runs in the CasADi VM", exc, fn.name()
+            )
+            return fn
+    return ca.external(fn.name(), str(lib))
