@@ -48,7 +48,7 @@ def test_qp_matches_an_independent_solve():
         np.full(n, 1e6),
         1e6,
     )
-    ok, X, U, S, _ = qp.solve()
+    ok, X, U, _, _ = qp.solve()
     assert ok
     z = _kkt_solution(qp)
     assert np.allclose(X.ravel(), z[: (n + 1) * NX], atol=1e-5)
@@ -75,7 +75,7 @@ def _run(ctrl, seed, steps=None, scenario="static"):
 
 def test_nominal_plan_satisfies_its_constraints():
     ctrl = RMPCController()
-    _, info, env = _run(ctrl, 31, steps=150, scenario="high-speed")
+    _run(ctrl, 31, steps=150, scenario="high-speed")
     c = ctrl.cfg
     X, U = ctrl.plan_x, ctrl.plan_u
     assert X is not None

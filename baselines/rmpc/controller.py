@@ -147,7 +147,7 @@ class RMPCController(Controller):
         if self.plan_x is None:
             Xb, Ub = self._initial_plan(x, info)
         else:  # shift the previous plan by the time elapsed since it was made
-            shift = max(1, int(round(self.plan_age * self.dt / c.dt_mpc)))
+            shift = max(1, round(self.plan_age * self.dt / c.dt_mpc))
             Xb = np.vstack([self.plan_x[shift:], np.repeat(self.plan_x[-1:], shift, axis=0)])
             Ub = np.vstack([self.plan_u[shift:], np.repeat(self.plan_u[-1:], shift, axis=0)])
             Xb = Xb[: c.horizon + 1]

@@ -70,14 +70,14 @@ class LTVQP:
     def reset(self) -> None:
         """A fresh OSQP workspace: no warm start or adapted rho carried between episodes, so
         an episode's result does not depend on the episodes solved before it."""
-        q, A, l, u = self._setup_data
+        q, A, lo, hi = self._setup_data
         self.solver = osqp.OSQP()
         self.solver.setup(
             P=self.P,
             q=q.copy(),
             A=A.copy(),
-            l=l.copy(),
-            u=u.copy(),
+            l=lo.copy(),
+            u=hi.copy(),
             verbose=False,
             warm_starting=True,
             polishing=False,
@@ -269,26 +269,26 @@ class LTVQP:
         ob = np.concatenate([normals, np.ones((N, M, 1))], axis=2)
         v[self.obs_start : self.obs_start + N * M * 4] = ob.ravel()
         self.A.data[self.slot] = v
-        l, u = self.l, self.u
-        l[:NX] = u[:NX] = x0
-        l[self.r_dyn : self.r_u] = u[self.r_dyn : self.r_u] = c.ravel()
-        l[self.r_u : self.r_du] = np.tile(u_lo, N)
-        u[self.r_u : self.r_du] = np.tile(u_hi, N)
+        lb, ub = self.l, self.u
+        lb[:NX] = ub[:NX] = x0
+        lb[self.r_dyn : self.r_u] = ub[self.r_dyn : self.r_u] = c.ravel()
+        lb[self.r_u : self.r_du] = np.tile(u_lo, N)
+        ub[self.r_u : self.r_du] = np.tile(u_hi, N)
         du_lo = np.tile(-du_max, N)
         du_hi = np.tile(du_max, N)
         du_lo[:NU] += u_prev
         du_hi[:NU] += u_prev
-        l[self.r_du : self.r_obs], u[self.r_du : self.r_obs] = du_lo, du_hi
+        lb[self.r_du : self.r_obs], ub[self.r_du : self.r_obs] = du_lo, du_hi
         active = np.isfinite(bounds)
-        l[self.r_obs : self.r_dep] = np.where(active, bounds, -np.inf).ravel()
-        u[self.r_obs : self.r_dep] = np.inf
+        lb[self.r_obs : self.r_dep] = np.where(active, bounds, -np.inf).ravel()
+        ub[self.r_obs : self.r_dep] = np.inf
         lo_rows = np.empty(2 * N)
         hi_rows = np.empty(2 * N)
         lo_rows[0::2], hi_rows[0::2] = z_lo, np.inf
         lo_rows[1::2], hi_rows[1::2] = -np.inf, z_hi
-        l[self.r_dep : self.r_th], u[self.r_dep : self.r_th] = lo_rows, hi_rows
-        l[self.r_th : self.r_s], u[self.r_th : self.r_s] = -theta_max, theta_max
-        l[self.r_s :], u[self.r_s :] = 0.0, np.inf
+        lb[self.r_dep : self.r_th], ub[self.r_dep : self.r_th] = lo_rows, hi_rows
+        lb[self.r_th : self.r_s], ub[self.r_th : self.r_s] = -theta_max, theta_max
+        lb[self.r_s :], ub[self.r_s :] = 0.0, np.inf
         # linear cost: -Q x_ref, -R u_trim, rate term of u_{-1}, slack l1
         q = self.q
         q[:] = 0.0
@@ -299,7 +299,7 @@ class LTVQP:
             q[i : i + NU] = -self.su * self.u_trim
         q[self.iu(0) : self.iu(0) + NU] += -self.sdu * u_prev
         q[(N + 1) * NX + N * NU :] = self.w.slack_l1
-        self.solver.update(q=q, l=l, u=u, Ax=self.A.data)
+        self.solver.update(q=q, l=lb, u=ub, Ax=self.A.data)
 
     def solve(self) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray, int]:
         """(ok, X (N+1, 12), U (N, 3), slacks, iterations)."""
