@@ -108,6 +108,7 @@ class RMPCController(Controller):
             "fallback_safe": 0,
             "slack_active": 0,
             "solve_failed": 0,
+            "nonfinite_linearisation": 0,
         }
         self.autopilot.reset()
         self.qp.reset()
@@ -132,12 +133,17 @@ class RMPCController(Controller):
         X[0] = x
         vc = np.asarray(info.get("current", np.zeros(3)))
         self.autopilot.reset()
+        sub = max(1, round(c.dt_mpc / self.dt))  # the autopilot runs at the env rate
+        xk = x.copy()
         for k in range(c.horizon):
-            d = info["goal"] - X[k, :3]
-            psi = math.atan2(d[1], d[0])
-            gam = float(np.clip(math.atan2(-d[2], math.hypot(d[0], d[1])), -0.4, 0.4))
-            U[k] = self.autopilot.command(X[k], psi, gam, c.speed, c.dt_mpc, vc)
-            X[k + 1] = np.asarray(self.model.step(X[k], U[k], vc, c.dt_mpc)).ravel()
+            for _ in range(sub):
+                d = info["goal"] - xk[:3]
+                psi = math.atan2(d[1], d[0])
+                gam = float(np.clip(math.atan2(-d[2], math.hypot(d[0], d[1])), -0.4, 0.4))
+                uk = self.autopilot.command(xk, psi, gam, c.speed, c.dt_mpc / sub, vc)
+                xk = np.asarray(self.model.step(xk, uk, vc, c.dt_mpc / sub)).ravel()
+            U[k] = uk
+            X[k + 1] = xk
         self.autopilot.reset()
         return X, U
 
@@ -166,24 +172,30 @@ class RMPCController(Controller):
         lo = np.full(c.horizon, self.z_box[0] + c.depth_margin) + self.tube
         hi = np.full(c.horizon, self.z_box[1] - c.depth_margin) - self.tube
         u_prev = np.asarray(info.get("applied_input", self.u_trim), dtype=float)
-        self.qp.update(
-            x,
-            A,
-            B,
-            cst,
-            x_ref,
-            u_prev,
-            self.u_lo,
-            self.u_hi,
-            self.du_max,
-            normals,
-            bounds,
-            lo,
-            hi,
-            c.theta_max,
-        )
+        finite = all(np.all(np.isfinite(a)) for a in (x, A, B, cst, normals))
+        if finite:
+            self.qp.update(
+                x,
+                A,
+                B,
+                cst,
+                x_ref,
+                u_prev,
+                self.u_lo,
+                self.u_hi,
+                self.du_max,
+                normals,
+                bounds,
+                lo,
+                hi,
+                c.theta_max,
+            )
         t2 = time.perf_counter()
-        ok, X, U, S, _ = self.qp.solve()
+        if finite:
+            ok, X, U, S, _ = self.qp.solve()
+        else:  # a linearisation through a diverged plan is never handed to OSQP
+            ok, X, U, S = False, None, None, np.zeros(0)
+            self.stats["nonfinite_linearisation"] += 1
         t3 = time.perf_counter()
         self.timings.append((t1 - t0, t2 - t1, t3 - t2))
         self.stats["solves"] += 1
