@@ -46,7 +46,8 @@ def test_qp_matches_an_independent_solve():
         np.full((n, m), -np.inf),
         np.full(n, -1e6),
         np.full(n, 1e6),
-        1e6,
+        np.full(7, -1e6),
+        np.full(7, 1e6),
     )
     ok, X, U, _, _ = qp.solve()
     assert ok
@@ -81,6 +82,8 @@ def test_nominal_plan_satisfies_its_constraints():
     assert X is not None
     assert np.all(U >= ctrl.u_lo - 1e-3) and np.all(U <= ctrl.u_hi + 1e-3)
     assert np.all(np.abs(X[1:, 4]) <= c.theta_max + 1e-3)
+    assert np.all(np.abs(X[1:, 7:9]) <= c.sway_max + 1e-3)
+    assert np.all(np.abs(X[1:, 9:12]) <= c.rate_max + 1e-3)
     assert np.all(np.abs(np.diff(U[:, 1])) <= ctrl.du_max[1] + 1e-3)
 
 

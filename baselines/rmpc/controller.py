@@ -20,7 +20,7 @@ import casadi as ca
 import control
 import numpy as np
 
-from auvctl.baselines.rmpc.qp import LTVQP, NU, NX, QPWeights
+from auvctl.baselines.rmpc.qp import LTVQP, NU, NX, STATE_BOUNDED, QPWeights
 from auvctl.control.autopilot import Autopilot
 from auvctl.control.base import Controller, input_to_action
 from auvctl.model import AUVModel, initial_state
@@ -42,6 +42,11 @@ class RMPCConfig:
     fin_tighten: float = 0.1  # share of the fin range kept for the ancillary feedback
     thrust_tighten: float = 0.5  # N
     theta_max: float = math.radians(30.0)
+    # plan state bounds (surge m/s, sway/heave m/s, roll/pitch/yaw rates rad/s): the model
+    # stays where its 0.4 s RK4 step is accurate (the quadratic sway damping is stiff)
+    surge_max: float = 2.6
+    sway_max: float = 0.6
+    rate_max: float = 0.6
     depth_margin: float = 1.5  # m from the top and bottom of the workspace
     weights: QPWeights = field(default_factory=QPWeights)
 
@@ -71,6 +76,13 @@ class RMPCController(Controller):
         )
         rate = self.model.params["delta_rate_max"]
         self.du_max = np.array([3.0 * c.dt_mpc, rate * c.dt_mpc, rate * c.dt_mpc])
+        # bounds on (theta, u, v, w, p, q, r) of the plan, and the box linearisation points
+        # are clipped into before the Jacobians are taken
+        self.x_lo = np.array(
+            [-c.theta_max, 0.0, -c.sway_max, -c.sway_max, -c.rate_max, -c.rate_max, -c.rate_max]
+        )
+        self.x_hi = -self.x_lo
+        self.x_hi[1] = c.surge_max
         k = np.arange(1, c.horizon + 1)
         self.tube = np.minimum(c.tube_growth * k * c.dt_mpc, c.tube_max)
         self.dt = 0.1
@@ -159,6 +171,7 @@ class RMPCController(Controller):
             Xb = Xb[: c.horizon + 1]
             Ub = Ub[: c.horizon]
         Xb = Xb.copy()
+        Xb[1:, STATE_BOUNDED] = np.clip(Xb[1:, STATE_BOUNDED], self.x_lo, self.x_hi)
         Xb[0] = x
         vc = np.asarray(info.get("current", np.zeros(3)), dtype=float)
         F, A, B = self.jac(Xb[:-1].T, Ub.T, ca.repmat(ca.DM(vc), 1, c.horizon), c.dt_mpc)
@@ -172,7 +185,11 @@ class RMPCController(Controller):
         lo = np.full(c.horizon, self.z_box[0] + c.depth_margin) + self.tube
         hi = np.full(c.horizon, self.z_box[1] - c.depth_margin) - self.tube
         u_prev = np.asarray(info.get("applied_input", self.u_trim), dtype=float)
-        finite = all(np.all(np.isfinite(a)) for a in (x, A, B, cst, normals))
+        # a linearisation through an exploded plan (huge or non-finite Jacobians) is never
+        # handed to OSQP: it makes the ADMM iterates diverge
+        finite = all(np.all(np.isfinite(a)) for a in (x, A, B, cst, normals)) and (
+            float(np.max(np.abs(A))) < 1e4
+        )
         if finite:
             self.qp.update(
                 x,
@@ -188,7 +205,8 @@ class RMPCController(Controller):
                 bounds,
                 lo,
                 hi,
-                c.theta_max,
+                self.x_lo,
+                self.x_hi,
             )
         t2 = time.perf_counter()
         if finite:
@@ -206,10 +224,11 @@ class RMPCController(Controller):
                 self.stats["slack_active"] += 1
         else:
             self.stats["solve_failed"] += 1
+            # a failed ADMM run leaves diverged iterates (and can leave a stale factorisation)
+            # behind as the warm start: start the next solve from a fresh workspace
+            self.qp.reset()
             if self.plan_x is not None:
                 self.stats["fallback_shifted"] += 1  # keep flying the previous plan
-            else:
-                self.qp.reset()  # a failed solve can leave a poor warm start behind
 
     def _reference(self, x: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """Positions along the line of sight to the goal at the reference speed."""

@@ -9,7 +9,8 @@ Constraints (rows, in this order):
 4. ``du_lo <= u_k - u_{k-1} <= du_hi``                         (u_{-1} = the applied input)
 5. ``n_jk . p_k + s_jk >= b_jk``                              (obstacle half-spaces, slack)
 6. ``z_lo_k <= z_k + s_k``, ``z_k - s_k <= z_hi_k``             (depth band, slack)
-7. ``|theta_k| <= theta_max``                                 (keeps the Euler linearisation sane)
+7. ``lo <= x_k[i] <= hi`` for pitch, surge, sway, heave and the body rates
+   (keeps the plan where the model's linearisation and its RK4 step stay valid)
 8. ``s >= 0``
 
 The sparsity pattern never changes: every entry that can ever be non-zero is stored
@@ -27,6 +28,8 @@ import osqp
 import scipy.sparse as sp
 
 NX, NU = 12, 3
+#: bounded state components: theta, u, v, w, p, q, r
+STATE_BOUNDED = (4, 6, 7, 8, 9, 10, 11)
 _OK = ("solved", "solved inaccurate")
 
 
@@ -184,9 +187,10 @@ class LTVQP:
                 _ = sign
         self.r_th = r
         for k in range(N):
-            rows.append(r)
-            cols.append(self.ix(k + 1) + 4)
-            r += 1
+            for i in STATE_BOUNDED:
+                rows.append(r)
+                cols.append(self.ix(k + 1) + i)
+                r += 1
         self.r_s = r
         s0 = (N + 1) * NX + N * NU
         for i in range(self.n_slack):
@@ -238,8 +242,9 @@ class LTVQP:
             v[idx], v[idx + 1] = 1.0, 1.0  # z + s >= lo
             v[idx + 2], v[idx + 3] = 1.0, -1.0  # z - s <= hi
             idx += 4
-        v[idx : idx + self.N] = 1.0
-        idx += self.N
+        nb = self.N * len(STATE_BOUNDED)
+        v[idx : idx + nb] = 1.0
+        idx += nb
         v[idx : idx + self.n_slack] = 1.0
 
     # --------------------------------------------------------------- update
@@ -258,7 +263,8 @@ class LTVQP:
         bounds: np.ndarray,
         z_lo: np.ndarray,
         z_hi: np.ndarray,
-        theta_max: float,
+        state_lo: np.ndarray,
+        state_hi: np.ndarray,
     ) -> None:
         """New data for one solve.  Shapes: A (N, 12, 12), B (N, 12, 3), c (N, 12),
         x_ref (N+1, 12), normals (N, M, 3), bounds (N, M), z_lo/z_hi (N,)."""
@@ -287,7 +293,8 @@ class LTVQP:
         lo_rows[0::2], hi_rows[0::2] = z_lo, np.inf
         lo_rows[1::2], hi_rows[1::2] = -np.inf, z_hi
         lb[self.r_dep : self.r_th], ub[self.r_dep : self.r_th] = lo_rows, hi_rows
-        lb[self.r_th : self.r_s], ub[self.r_th : self.r_s] = -theta_max, theta_max
+        lb[self.r_th : self.r_s] = np.tile(state_lo, N)
+        ub[self.r_th : self.r_s] = np.tile(state_hi, N)
         lb[self.r_s :], ub[self.r_s :] = 0.0, np.inf
         # linear cost: -Q x_ref, -R u_trim, rate term of u_{-1}, slack l1
         q = self.q
