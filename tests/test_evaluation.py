@@ -148,7 +148,7 @@ def test_unavailable_methods_are_reported_and_skipped(tmp_path):
     lines = []
     s = CompareSettings(
         scenarios=["static"],
-        methods=["apf", "rmpc"],
+        methods=["apf", "ppo"],
         runs=1,
         out=tmp_path / "u",
         workers=1,
@@ -156,8 +156,8 @@ def test_unavailable_methods_are_reported_and_skipped(tmp_path):
     )
     res = run_compare(s, log=lines.append)
     assert res["episodes_total"] == 1
-    assert any(ln.startswith("rmpc unavailable") for ln in lines)
-    assert "rmpc" in res["unavailable"]
+    assert any(ln.startswith("ppo unavailable") for ln in lines)
+    assert "ppo" in res["unavailable"]
 
 
 def _task(target, scenario="static", seed=5):
