@@ -40,16 +40,35 @@ STATUS_TEXT = {
     STATUS_BAD_INPUT: "non-finite input (command or current is NaN or inf)",
 }
 
-_DRIVER = r"""
-#include <math.h>
-#include <stdint.h>
-#include <string.h>
-
+_STATUS_C = r"""
 /* finite test on the bit pattern: immune to -ffinite-math-only */
 static inline int auvctl_finite(double v) {
   uint64_t b; memcpy(&b, &v, sizeof b);
   return (b & 0x7ff0000000000000ULL) != 0x7ff0000000000000ULL;
 }
+
+/* health code of one vehicle after a step (codes in STATUS_TEXT) */
+static int auvctl_status(const double* s, const double* ui, const double* vci,
+                         double speed_max, double rate_max, double theta_max) {
+  for (int k = 0; k < 3; ++k)
+    if (!auvctl_finite(ui[k]) || !auvctl_finite(vci[k])) return 4;
+  for (int k = 0; k < 12; ++k)
+    if (!auvctl_finite(s[k])) return 1;
+  double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
+  double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
+  wr = wr > fabs(s[11]) ? wr : fabs(s[11]);
+  if (sp > speed_max || wr > rate_max) return 2;
+  if (fabs(s[4]) > theta_max) return 3;
+  return 0;
+}
+"""
+
+_DRIVER = r"""
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+@STATUS_C@
 
 /* Batch driver: one call steps n vehicles. */
 CASADI_SYMBOL_EXPORT int auvctl_batch(
@@ -71,21 +90,8 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
     res[0] = xout + 12 * i;
     res[1] = uout + 3 * i;
     @FNAME@(arg, res, iw, w, 0);
-    const double* s = xout + 12 * i;
-    int st = 0;
-    for (int k = 0; k < 12; ++k) {
-      if (!auvctl_finite(s[k])) { st = 1; break; }
-    }
-    for (int k = 0; k < 3; ++k) {
-      if (!auvctl_finite(u[3 * i + k]) || !auvctl_finite(vc[vc_stride * i + k])) st = 4;
-    }
-    if (st == 0) {
-      double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
-      double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
-      wr = wr > fabs(s[11]) ? wr : fabs(s[11]);
-      if (sp > speed_max || wr > rate_max) st = 2;
-      else if (fabs(s[4]) > theta_max) st = 3;
-    }
+    int st = auvctl_status(xout + 12 * i, u + 3 * i, vc + vc_stride * i, speed_max, rate_max,
+                           theta_max);
     status[i] = st;
     nfail += (st != 0);
   }
@@ -159,10 +165,7 @@ double cos(double) __attribute__((simd("notinbranch")));
 """
 
 _SIMD_DRIVER = r"""
-static inline int auvctl_finite(double v) {
-  uint64_t b; memcpy(&b, &v, sizeof b);
-  return (b & 0x7ff0000000000000ULL) != 0x7ff0000000000000ULL;
-}
+@STATUS_C@
 
 CASADI_SYMBOL_EXPORT int auvctl_batch(
     long long n, const double* x, const double* u, const double* uprev,
@@ -201,21 +204,8 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
   }
   int nfail = 0;
   for (long long i = 0; i < n; ++i) {
-    const double* s = xout + 12 * i;
-    int st = 0;
-    for (int k = 0; k < 12; ++k) {
-      if (!auvctl_finite(s[k])) { st = 1; break; }
-    }
-    for (int k = 0; k < 3; ++k) {
-      if (!auvctl_finite(u[3 * i + k]) || !auvctl_finite(vc[vc_stride * i + k])) st = 4;
-    }
-    if (st == 0) {
-      double sp = sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]);
-      double wr = fabs(s[9]) > fabs(s[10]) ? fabs(s[9]) : fabs(s[10]);
-      wr = wr > fabs(s[11]) ? wr : fabs(s[11]);
-      if (sp > speed_max || wr > rate_max) st = 2;
-      else if (fabs(s[4]) > theta_max) st = 3;
-    }
+    int st = auvctl_status(xout + 12 * i, u + 3 * i, vc + vc_stride * i, speed_max, rate_max,
+                           theta_max);
     status[i] = st;
     nfail += (st != 0);
   }
@@ -227,7 +217,8 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
 def generate_simd_source(fn: ca.Function) -> str:
     """Block-SIMD C source of a 5-input, 2-output sim step plus the batch driver."""
     kernel = blockgen.block_kernel(fn, "auvctl_kernel", [12, 3, 3, 3, 0, 12, 3])
-    return _SIMD_PRELUDE.replace("@LANES@", str(blockgen.LANES)) + kernel + _SIMD_DRIVER + _PACKED
+    driver = _SIMD_DRIVER.replace("@STATUS_C@", _STATUS_C)
+    return _SIMD_PRELUDE.replace("@LANES@", str(blockgen.LANES)) + kernel + driver + _PACKED
 
 
 def generate_source(fn: ca.Function) -> str:
@@ -245,7 +236,7 @@ def generate_source(fn: ca.Function) -> str:
         .replace("@SZ_W@", str(fn.sz_w()))
         .replace("@FNAME@", fn.name())
     )
-    return src + driver + _PACKED
+    return src + driver.replace("@STATUS_C@", _STATUS_C) + _PACKED
 
 
 class CompileError(RuntimeError):
