@@ -1,4 +1,6 @@
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -28,3 +30,18 @@ def neutral_model():
 
 def pytest_report_header(config):
     return f"AUVCTL_CACHE_DIR={os.environ.get('AUVCTL_CACHE_DIR', '(default)')}"
+
+
+def assert_user_error(args, cwd):
+    """Run ``auvctl ARGS``: exit code 2 and exactly one error line, no traceback."""
+    p = subprocess.run(
+        [sys.executable, "-m", "auvctl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr and "error" in lines[0], p.stderr

@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import assert_user_error
 
 from auvctl.cli import main
 from auvctl.commands.simulate import COLUMNS
@@ -62,134 +63,31 @@ def test_simulate_round_trip(tmp_path):
     assert np.array_equal(data[-1, 1:], sim.x[0])
 
 
+def _sim(**kw):
+    """``auvctl simulate`` arguments: defaults overridden by ``kw`` (None drops one)."""
+    opts = {"thrust": "3", "rudder": "0", "stern": "0", "duration": "1", "out": "a.csv"}
+    opts.update(kw)
+    return ["simulate", *[x for k, v in opts.items() if v is not None for x in (f"--{k}", v)]]
+
+
 @pytest.mark.parametrize(
     "args",
     [
-        ["simulate", "--thrust", "3"],  # missing arguments
-        [
-            "simulate",
-            "--thrust",
-            "x",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "30",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "3",
-            "--rudder",
-            "20",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "3",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "-1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "3",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--set",
-            "Bx=1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "3",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--set",
-            "B",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "nan",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--out",
-            "a.csv",
-        ],
-        [
-            "simulate",
-            "--thrust",
-            "3",
-            "--rudder",
-            "0",
-            "--stern",
-            "0",
-            "--duration",
-            "1",
-            "--out",
-            "/nonexistent/dir/a.csv",
-        ],
+        _sim(rudder=None, stern=None, duration=None, out=None),  # missing arguments
+        _sim(thrust="x"),
+        _sim(thrust="30"),
+        _sim(rudder="20"),
+        _sim(duration="-1"),
+        _sim(thrust="nan"),
+        _sim(out="/nonexistent/dir/a.csv"),
+        [*_sim(), "--set", "Bx=1"],
+        [*_sim(), "--set", "B"],
         ["bench", "nothing"],
         ["nocommand"],
     ],
 )
 def test_bad_input_one_line_exit_2(args, tmp_path):
-    p = subprocess.run(
-        [sys.executable, "-m", "auvctl.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
-    assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, p.stderr
-    assert "Traceback" not in p.stderr and "error" in lines[0]
+    assert_user_error(args, tmp_path)
 
 
 def test_bench_sim_json():

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_user_error
 
 from auvctl.evaluation import registry
 from auvctl.evaluation.compare import CompareSettings, run_compare
@@ -239,16 +240,7 @@ def test_wilson_and_paired_statistics():
     ],
 )
 def test_compare_bad_input_one_line_exit_2(args, tmp_path):
-    p = subprocess.run(
-        [sys.executable, "-m", "auvctl.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
-    assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert_user_error(args, tmp_path)
 
 
 def test_report_regenerates_from_episodes(tmp_path):
