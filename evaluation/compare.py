@@ -102,6 +102,20 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def code_fingerprint() -> str:
+    """SHA-256 of auvctl's Python sources (core, baselines, hdao, evaluation): results made
+    by different code never mix in one folder, committed or not."""
+    import importlib
+
+    h = hashlib.sha256()
+    for name in ("auvctl", "auvctl.baselines", "auvctl.hdao", "auvctl.evaluation"):
+        for root in importlib.import_module(name).__path__:
+            for f in sorted(Path(root).rglob("*.py")):
+                h.update(f"{name}/{f.relative_to(root)}".encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _hash(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -318,10 +332,12 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
                 "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
                 "seed": s.seed,
                 "auvctl": __version__,
+                "code": code_fingerprint(),
                 "method_options": s.method_options or {},
             }
         ),
         "auvctl_version": __version__,
+        "code_fingerprint": code_fingerprint(),
         "base_seed": s.seed,
         "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
     }
@@ -331,8 +347,8 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         old = json.loads(meta_path.read_text())
         if old.get("experiment_hash") != run_meta["experiment_hash"]:
             raise UserError(
-                f"{out} holds a comparison with a different configuration "
-                f"(seed, scenario parameters or auvctl version); use another --out"
+                f"{out} holds a comparison made with another configuration or code (seed, "
+                "scenario parameters or auvctl's sources differ); use another --out or delete it"
             )
     elif s.resume:
         raise UserError(f"--resume: {out} holds no comparison to resume")

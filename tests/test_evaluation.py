@@ -138,7 +138,7 @@ def test_a_different_config_in_the_same_folder_is_an_error(tmp_path):
     from auvctl.errors import UserError
 
     _compare(tmp_path / "c", runs=1, scenarios=("static",))
-    with pytest.raises(UserError, match="different configuration"):
+    with pytest.raises(UserError, match="another configuration or code"):
         _compare(tmp_path / "c", runs=1, scenarios=("static",), seed=99)
     # more runs with the same configuration extend the run instead
     res = _compare(tmp_path / "c", runs=2, scenarios=("static",))
@@ -272,3 +272,13 @@ def test_ray_executor_matches_process_pool(tmp_path):
     assert not ray.is_initialized()
     _ = os  # imported for the signal test's platform
     _ = Path
+
+
+def test_results_from_other_code_never_mix(tmp_path, monkeypatch):
+    from auvctl.errors import UserError
+    from auvctl.evaluation import compare
+
+    _compare(tmp_path / "k", runs=1, scenarios=("static",))
+    monkeypatch.setattr(compare, "code_fingerprint", lambda: "0123456789abcdef")
+    with pytest.raises(UserError, match="another configuration or code"):
+        _compare(tmp_path / "k", runs=1, scenarios=("static",))
