@@ -1,4 +1,5 @@
-"""Training machinery shared by the learned methods (checkpoints; trainers follow)."""
+"""Training machinery shared by the learned methods: safe checkpoints and numpy inference
+(the trainers follow in the training issue)."""
 
 from auvctl.training.checkpoint import (
     CheckpointError,

@@ -1,0 +1,101 @@
+"""Fast inference of trained MLP policies with numpy (no torch needed at run time).
+
+A learned controller's decision is a few small matrix products; torch's per-call overhead
+(50-70 us eager, 170-330 us through SB3's ``predict``, measured here) dwarfs them.  The
+weights are read from a safe checkpoint (:mod:`auvctl.training.checkpoint`) into float64
+numpy arrays and evaluated directly: 10-20 us per decision.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+ACTIVATIONS = {
+    "relu": lambda x: np.maximum(x, 0.0),
+    "tanh": np.tanh,
+    "identity": lambda x: x,
+}
+
+
+@dataclass
+class NumpyMLP:
+    """``y = W_n act(... act(W_1 x + b_1) ...) + b_n`` with weights as torch stores them
+    (``W`` of shape (out, in))."""
+
+    weights: Sequence[np.ndarray]
+    biases: Sequence[np.ndarray]
+    activation: str = "relu"
+    output: str = "identity"
+
+    def __post_init__(self) -> None:
+        if len(self.weights) != len(self.biases) or not self.weights:
+            raise ValueError("an MLP needs as many weight matrices as bias vectors (>= 1)")
+        for name in (self.activation, self.output):
+            if name not in ACTIVATIONS:
+                raise ValueError(
+                    f"unknown activation {name!r}; choose from {', '.join(ACTIVATIONS)}"
+                )
+        self._wt = [np.ascontiguousarray(np.asarray(w, dtype=np.float64).T) for w in self.weights]
+        self._b = [np.asarray(b, dtype=np.float64) for b in self.biases]
+        for w, b in zip(self._wt, self._b, strict=True):
+            if w.shape[1] != b.shape[0]:
+                raise ValueError(f"weight {w.T.shape} and bias {b.shape} do not match")
+        self._act = ACTIVATIONS[self.activation]
+        self._out = ACTIVATIONS[self.output]
+
+    @property
+    def in_features(self) -> int:
+        return int(self._wt[0].shape[0])
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        h = np.asarray(x, dtype=np.float64)
+        last = len(self._wt) - 1
+        for i, (w, b) in enumerate(zip(self._wt, self._b, strict=True)):
+            h = h @ w + b
+            h = self._out(h) if i == last else self._act(h)
+        return h
+
+    @classmethod
+    def from_state_dict(
+        cls,
+        state: dict[str, np.ndarray],
+        prefix: str,
+        activation: str = "relu",
+        output: str = "identity",
+    ) -> NumpyMLP:
+        """Build from torch ``nn.Sequential`` keys ``{prefix}{i}.weight`` / ``.bias``."""
+        idx = sorted(
+            {
+                int(k[len(prefix) :].split(".")[0])
+                for k in state
+                if k.startswith(prefix) and k.endswith(".weight")
+            }
+        )
+        if not idx:
+            raise ValueError(f"no layers under {prefix!r} in the state dict")
+        return cls(
+            [state[f"{prefix}{i}.weight"] for i in idx],
+            [state[f"{prefix}{i}.bias"] for i in idx],
+            activation,
+            output,
+        )
+
+
+@dataclass
+class ObservationNormaliser:
+    """``clip((obs - mean) / sqrt(var + eps), -clip, clip)`` with frozen statistics."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip: float = 10.0
+    eps: float = 1e-8
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(
+            (np.asarray(obs, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.eps),
+            -self.clip,
+            self.clip,
+        )
