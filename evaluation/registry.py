@@ -15,7 +15,16 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any
 
-from auvctl.control.base import Controller
+from auvctl.control.base import Controller, MethodUnavailable
+
+__all__ = [
+    "BUILTIN",
+    "ENTRY_POINT_GROUP",
+    "MethodSpec",
+    "MethodUnavailable",
+    "available_methods",
+    "resolve",
+]
 
 ENTRY_POINT_GROUP = "auvctl.controllers"
 
@@ -30,10 +39,6 @@ BUILTIN: dict[str, str] = {
     "hdao-tcpa": "auvctl.hdao.methods:make_hdao_tcpa",
     "apf": "auvctl.baselines.apf:make_controller",
 }
-
-
-class MethodUnavailable(RuntimeError):
-    """The method cannot run here (not implemented yet, or its weights are missing)."""
 
 
 @dataclass(frozen=True)

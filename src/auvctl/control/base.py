@@ -15,6 +15,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 
+class MethodUnavailable(RuntimeError):
+    """A method cannot run here (not implemented yet, or its trained weights are missing)."""
+
+
 class Controller(ABC):
     """Base class of all controllers.
 

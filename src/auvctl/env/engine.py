@@ -228,6 +228,46 @@ class AUVAvoidCore:
         """Observations (N, obs_dim) float32 of the last evaluation (docs/environment.md)."""
         return self._obs.astype(np.float32)
 
+    # --------------------------------------------------------------- snapshot
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Every array of the batch's state (simulator, obstacles, current, episode
+        bookkeeping), for exact resumption of training."""
+        out: dict[str, np.ndarray] = {
+            "sim.x": self.sim.x.copy(),
+            "sim.u": self.sim.u.copy(),
+            "sim.status": self.sim.status.copy(),
+            "sim.t": np.array([self.sim.t]),
+        }
+        for prefix, obj in (
+            ("core", self),
+            ("obstacles", self.obstacles),
+            ("current", self.current),
+        ):
+            for k, v in vars(obj).items():
+                if isinstance(v, np.ndarray) and not k.startswith("_fp") and k not in ("_ip",):
+                    out[f"{prefix}.{k}"] = v.copy()
+        return out
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Inverse of :meth:`snapshot` (same configuration and batch size)."""
+        self.sim.reset(state["sim.x"], state["sim.u"])
+        self.sim.status[:] = state["sim.status"]
+        self.sim._any_failed = bool(np.any(self.sim.status))
+        self.sim.t = float(np.asarray(state["sim.t"]).ravel()[0])
+        for prefix, obj in (
+            ("core", self),
+            ("obstacles", self.obstacles),
+            ("current", self.current),
+        ):
+            for k, v in vars(obj).items():
+                key = f"{prefix}.{k}"
+                if isinstance(v, np.ndarray) and key in state:
+                    if v.shape != state[key].shape:
+                        raise ValueError(
+                            f"snapshot field {key} has shape {state[key].shape}, expected {v.shape}"
+                        )
+                    np.copyto(v, state[key])
+
     # ------------------------------------------------------------------ info
     def world_state(self, i: int) -> dict[str, Any]:
         """Structured world state of slot i (plain numpy arrays; NED m, m/s, rad)."""

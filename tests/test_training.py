@@ -1,0 +1,94 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from auvctl.hdao.config import TrainConfig
+from auvctl.hdao.policy import PolicyController
+from auvctl.hdao.trainer import Trainer
+
+TRIVIAL = {
+    "obstacles": {"count": (0, 0)},
+    "start_goal_distance": (12.0, 15.0),
+    "time_limit": 40.0,
+    "current": "none",
+}
+
+
+def _small(**kw):
+    base = TrainConfig(
+        scenarios=("static", "high-speed"),
+        envs_per_scenario=2,
+        rollout=256,
+        batch_size=64,
+        epochs=2,
+        eval_every=2,
+        eval_episodes=2,
+        checkpoint_every=2,
+        total_steps=1024,
+    )
+    return dataclasses.replace(base, **kw)
+
+
+def test_resume_equals_an_uninterrupted_run(tmp_path):
+    cfg = _small()
+    a = Trainer(cfg, tmp_path / "a", log=lambda m: None)
+    a.train()
+    b = Trainer(cfg, tmp_path / "b", log=lambda m: None)
+    b.train(total_steps=512)  # stops after 2 updates, with a checkpoint
+    c = Trainer(cfg, tmp_path / "b", log=lambda m: None)
+    c.load()
+    assert c.step == b.step == 512
+    c.train()
+    for (ka, va), (kc, vc) in zip(
+        a.actor.state_dict().items(), c.actor.state_dict().items(), strict=True
+    ):
+        assert ka == kc and torch.equal(va, vc), ka
+    assert (tmp_path / "a" / "train.csv").read_text().splitlines()[-1].split(",")[1] == "1024"
+
+
+def test_exported_policy_acts_like_the_actor(tmp_path):
+    tr = Trainer(_small(total_steps=256), tmp_path / "p", log=lambda m: None)
+    tr.train()
+    ctrl = PolicyController(tmp_path / "p" / "policy")
+    obs = tr.cores[0].observe()[0]
+    with torch.no_grad():
+        norm = torch.from_numpy(tr.rms.normalise(obs.astype(np.float64)).astype(np.float32))
+        ref = tr.actor(norm[None])[0][0].clamp(-1, 1).numpy()
+    assert np.allclose(ctrl.act(obs, {}), ref, atol=1e-5)
+    assert ctrl.env_overrides == {}
+
+
+def test_a_short_training_improves_on_an_easy_task(tmp_path):
+    cfg = TrainConfig(
+        scenarios=("static",),
+        envs_per_scenario=4,
+        rollout=512,
+        total_steps=12288,
+        eval_every=100,
+        eval_episodes=8,
+        checkpoint_every=100,
+        env=TRIVIAL,
+    )
+    tr = Trainer(cfg, tmp_path / "t", log=lambda m: None)
+    before = tr.evaluate()[0]["mean_return"]
+    tr.train()
+    after = tr.evaluate()[0]["mean_return"]
+    assert after > before + 5.0, (before, after)
+
+
+def test_resume_with_another_configuration_is_refused(tmp_path):
+    Trainer(_small(total_steps=256), tmp_path / "r", log=lambda m: None).train()
+    other = Trainer(_small(total_steps=256, gamma=0.9), tmp_path / "r", log=lambda m: None)
+    with pytest.raises(ValueError, match="another configuration"):
+        other.load()
+
+
+def test_train_cli_errors(tmp_path):
+    from conftest import assert_user_error
+
+    assert_user_error(["train", "sac"], tmp_path)
+    assert_user_error(["train", "ppo", "--steps", "0"], tmp_path)
+    assert_user_error(["train", "ppo", "--scenarios", "deep"], tmp_path)
+    assert_user_error(["train", "ppo", "--resume", "--out", str(tmp_path / "none")], tmp_path)
