@@ -233,7 +233,7 @@ def latex_table(summary: list[dict[str, Any]], methods: list[str], caption: str,
         "\\centering",
         f"\\caption{{{cap}. Avoid: share of {summary[0]['n'] if summary else 0} runs reaching "
         "the goal without collision, Wilson 95\\,\\% interval in brackets; Time, MinDis, Rud: "
-        "mean $\\pm$ std over successful runs; MinDis `--' where the method collided.}",
+        "mean $\\pm$ std over successful runs; MinDis is -- where the method collided.}",
         f"\\label{{{label}}}",
         "\\begin{tabular}{llrrrr}",
         "\\toprule",
