@@ -32,7 +32,7 @@ def pytest_report_header(config):
     return f"AUVCTL_CACHE_DIR={os.environ.get('AUVCTL_CACHE_DIR', '(default)')}"
 
 
-def assert_user_error(args, cwd):
+def assert_user_error(args, cwd, match=None):
     """Run ``auvctl ARGS``: exit code 2 and exactly one error line, no traceback."""
     p = subprocess.run(
         [sys.executable, "-m", "auvctl.cli", *args],
@@ -45,3 +45,5 @@ def assert_user_error(args, cwd):
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr and "error" in lines[0], p.stderr
+    if match is not None:
+        assert match in lines[0], lines[0]

@@ -21,7 +21,17 @@ def test_help_lists_commands(capsys):
         main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for cmd in ("simulate", "bench", "params", "demo", "scenarios"):
+    for cmd in (
+        "simulate",
+        "bench",
+        "params",
+        "demo",
+        "scenarios",
+        "compare",
+        "report",
+        "train",
+        "plot",
+    ):
         assert cmd in out
 
 

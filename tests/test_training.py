@@ -88,7 +88,25 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
 def test_train_cli_errors(tmp_path):
     from conftest import assert_user_error
 
-    assert_user_error(["train", "sac"], tmp_path)
-    assert_user_error(["train", "ppo", "--steps", "0"], tmp_path)
-    assert_user_error(["train", "ppo", "--scenarios", "deep"], tmp_path)
-    assert_user_error(["train", "ppo", "--resume", "--out", str(tmp_path / "none")], tmp_path)
+    assert_user_error(["train", "sac"], tmp_path, match="cannot train 'sac'")
+    assert_user_error(["train", "ppo", "--steps", "0"], tmp_path, match="--steps")
+    assert_user_error(["train", "ppo", "--scenarios", "deep"], tmp_path, match="unknown scenario")
+    assert_user_error(
+        ["train", "ppo", "--resume", "--out", str(tmp_path / "none")], tmp_path, match="--resume"
+    )
+
+
+def test_plot_curves_over_seeds(tmp_path):
+    from auvctl.cli import main
+
+    dirs = []
+    for seed in (0, 1):
+        d = tmp_path / f"s{seed}"
+        Trainer(_small(total_steps=512, seed=seed), d, log=lambda m: None).train()
+        dirs.append(str(d))
+    out = tmp_path / "fig5.png"
+    assert main(["plot", "curves", *dirs, "--out", str(out)]) == 0
+    assert out.stat().st_size > 0 and out.with_suffix(".pdf").exists()
+    from conftest import assert_user_error
+
+    assert_user_error(["plot", "curves", str(tmp_path)], tmp_path, match="not a training folder")

@@ -25,6 +25,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "regenerate tables and figures from a compare folder",
         "auvctl.evaluation.cli:register_report",
     ),
+    "train": (
+        "train a learned method (resumable, safe checkpoints)",
+        "auvctl.hdao.cli:register_train",
+    ),
+    "plot": (
+        "plot curves DIR...: training curves (Fig. 5 style)",
+        "auvctl.hdao.curves:register_plot",
+    ),
     "simulate": (
         "open-loop simulation with constant inputs, written as CSV",
         "auvctl.commands.simulate:register",
