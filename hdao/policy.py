@@ -34,4 +34,7 @@ class PolicyController(Controller):
             )
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        return np.clip(self.head(self.body(self.norm(obs))), -1.0, 1.0)
+        a = self.head(self.body(self.norm(obs)))
+        np.maximum(a, -1.0, out=a)
+        np.minimum(a, 1.0, out=a)
+        return a

@@ -138,3 +138,10 @@ def test_demo_writes_files(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 0
     for f in ("turning_circles.csv", "turning_circles.png", "turning_circles.pdf"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+def test_bench_train_json():
+    p = _run("bench", "train", "--json", "--quick")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert data["ppo"]["env_steps_per_s"] > 0 and data["ppo"]["decision_us"] > 0

@@ -42,7 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "auvctl.commands.params:register",
     ),
     "scenarios": ("list the scenarios and their parameters", "auvctl.commands.scenarios:register"),
-    "bench": ("print performance figures (sim, env, mpc)", "auvctl.commands.bench:register"),
+    "bench": ("print performance figures (sim, env, mpc, train)", "auvctl.commands.bench:register"),
     "demo": (
         "built-in demo: REMUS 100 turning circles, CSV and a figure",
         "auvctl.commands.demo:register",

@@ -20,6 +20,7 @@ TARGETS: dict[str, str] = {
     "sim": "auvctl.sim.bench:bench_sim",
     "env": "auvctl.env.bench:bench_env",
     "mpc": "auvctl.baselines.rmpc.bench:bench_mpc",
+    "train": "auvctl.hdao.bench:bench_train",
 }
 
 

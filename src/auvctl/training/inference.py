@@ -53,9 +53,16 @@ class NumpyMLP:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         h = np.asarray(x, dtype=np.float64)
         last = len(self._wt) - 1
+        relu = self.activation == "relu"
         for i, (w, b) in enumerate(zip(self._wt, self._b, strict=True)):
-            h = h @ w + b
-            h = self._out(h) if i == last else self._act(h)
+            h = h @ w
+            h += b
+            if i == last:
+                h = self._out(h)
+            elif relu:
+                np.maximum(h, 0.0, out=h)  # in place: the hot path of every decision
+            else:
+                h = self._act(h)
         return h
 
     @classmethod
