@@ -11,16 +11,24 @@ ROOT = Path(__file__).resolve().parents[1]
 SUBPACKAGES = [
     "auvctl.baselines.rmpc",
     "auvctl.baselines.capf_td3",
+    "auvctl.baselines.apf",
     "auvctl.hdao",
     "auvctl.evaluation",
     "auvctl.model",
     "auvctl.sim",
+    "auvctl.world",
+    "auvctl.env",
+    "auvctl.control",
+    "auvctl.training",
+    "auvctl.commands",
 ]
 CHECK = (
     "import importlib, importlib.util, sys\n"
     f"for m in {SUBPACKAGES!r}: importlib.import_module(m)\n"
     "bad = [m for m in ('baselines', 'evaluation', 'hdao') if importlib.util.find_spec(m)]\n"
     "assert not bad, bad\n"
+    "from auvctl.world.currents import scs_sample_path\n"
+    "assert scs_sample_path().exists(), scs_sample_path()  # package data shipped\n"
     "import auvctl, pathlib\n"
     "print(pathlib.Path(auvctl.__file__).resolve())\n"
 )
