@@ -16,7 +16,6 @@ import io
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -31,6 +30,7 @@ from auvctl.errors import UserError
 from auvctl.evaluation.metrics import METRIC_COLUMNS
 from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, available_methods, resolve
 from auvctl.evaluation.runner import EpisodeResult, EpisodeTask, run_episode
+from auvctl.provenance import git_commit
 from auvctl.seeds import episode_seed
 from auvctl.world.scenarios import SCENARIOS, Scenario, get_scenario
 
@@ -89,17 +89,6 @@ def parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
         if it not in known:
             raise UserError(f"unknown {what[:-1]} {it!r}; choose from {', '.join(known)} or all")
     return list(dict.fromkeys(items))
-
-
-def _git_commit() -> str:
-    try:
-        here = Path(__file__).resolve().parent
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def code_fingerprint() -> str:
@@ -326,18 +315,19 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
             unavailable[name] = str(exc)
             log(str(exc))
 
+    code = code_fingerprint()
     run_meta = {
         "experiment_hash": _hash(
             {
                 "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
                 "seed": s.seed,
                 "auvctl": __version__,
-                "code": code_fingerprint(),
+                "code": code,
                 "method_options": s.method_options or {},
             }
         ),
         "auvctl_version": __version__,
-        "code_fingerprint": code_fingerprint(),
+        "code_fingerprint": code,
         "base_seed": s.seed,
         "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
     }
@@ -365,7 +355,7 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
     meta.update(
         {
             "command": " ".join(sys.argv),
-            "git_commit": _git_commit(),
+            "git_commit": git_commit(),
             "methods": [sp.name for sp in specs],
             "unavailable": unavailable,
             "runs": s.runs,

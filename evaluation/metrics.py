@@ -66,12 +66,11 @@ class Recorder:
 
 
 def _surge_through_water(x: np.ndarray, vc: np.ndarray) -> np.ndarray:
-    phi, th, psi = x[:, 3], x[:, 4], x[:, 5]
+    th, psi = x[:, 4], x[:, 5]
     cth, sth = np.cos(th), np.sin(th)
     cps, sps = np.cos(psi), np.sin(psi)
     # first row of R^T: body x axis in NED
     bx = np.stack([cps * cth, sps * cth, -sth], axis=1)
-    _ = phi
     return x[:, 6] - np.sum(bx * vc, axis=1)
 
 

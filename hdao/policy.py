@@ -24,17 +24,21 @@ class PolicyController(Controller):
         meta = side["meta"]
         self.config = TrainConfig.from_dict(meta["config"])
         self.env_overrides = dict(self.config.env)  # the observation it was trained on
-        self.body = NumpyMLP.from_state_dict(tensors, "actor.body.", output="relu")
-        self.head = NumpyMLP([tensors["actor.mean.weight"]], [tensors["actor.mean.bias"]])
+        body = NumpyMLP.from_state_dict(tensors, "actor.body.")
+        # body layers, ReLU, then the mean head: one MLP, one call per decision
+        self.net = NumpyMLP(
+            [*body.weights, tensors["actor.mean.weight"]],
+            [*body.biases, tensors["actor.mean.bias"]],
+        )
         self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"])
-        if self.body.in_features != int(meta["obs_dim"]):
+        if self.net.in_features != int(meta["obs_dim"]):
             raise CheckpointError(
-                f"{weights}: network input {self.body.in_features} does not "
+                f"{weights}: network input {self.net.in_features} does not "
                 f"match the observation size {meta['obs_dim']}"
             )
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        a = self.head(self.body(self.norm(obs)))
+        a = self.net(self.norm(obs)).astype(np.float64)
         np.maximum(a, -1.0, out=a)
         np.minimum(a, 1.0, out=a)
         return a

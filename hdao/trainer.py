@@ -25,6 +25,7 @@ from auvctl.env.config import make_config
 from auvctl.env.engine import OUTCOMES, SUCCESS, AUVAvoidCore
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.networks import Critic, GaussianActor
+from auvctl.model import AUVModel
 from auvctl.seeds import episode_seed
 from auvctl.training.checkpoint import (
     flatten_state,
@@ -86,8 +87,14 @@ class Trainer:
         self.cfg, self.out, self.log = cfg, Path(out), log
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
+        model = AUVModel()  # one symbolic model (and compiled step) for every batch
         self.cores = [
-            AUVAvoidCore(make_config(sc, **cfg.env), n=cfg.envs_per_scenario)
+            AUVAvoidCore(make_config(sc, **cfg.env), n=cfg.envs_per_scenario, model=model)
+            for sc in cfg.scenarios
+        ]
+        # evaluation batches are built once and replay the same train-eval seeds each time
+        self.eval_cores = [
+            AUVAvoidCore(make_config(sc, **cfg.env), n=cfg.eval_episodes, model=model)
             for sc in cfg.scenarios
         ]
         self.obs_dim = self.cores[0].obs_dim
@@ -235,8 +242,7 @@ class Trainer:
         """Deterministic policy on the first ``eval_episodes`` "train-eval" seeds."""
         cfg = self.cfg
         rows = []
-        for sc in cfg.scenarios:
-            core = AUVAvoidCore(make_config(sc, **cfg.env), n=cfg.eval_episodes)
+        for sc, core in zip(cfg.scenarios, self.eval_cores, strict=True):
             for i in range(core.n):
                 core.reset_env(i, episode_seed("train-eval", 0, sc, i))
             core.refresh()

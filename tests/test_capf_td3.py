@@ -1,5 +1,3 @@
-import math
-
 import numpy as np
 
 from auvctl.baselines.capf_td3.guidance import CAPFGuidance
@@ -37,4 +35,3 @@ def test_wrapper_spaces_and_zero_correction_follows_the_capf_path():
             outcome = info["outcome"]
             break
     assert outcome in ("success", "timeout")
-    _ = math

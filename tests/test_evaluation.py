@@ -1,9 +1,7 @@
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -270,8 +268,6 @@ def test_ray_executor_matches_process_pool(tmp_path):
         tmp_path / "p" / "episodes.csv"
     ).read_bytes()
     assert not ray.is_initialized()
-    _ = os  # imported for the signal test's platform
-    _ = Path
 
 
 def test_results_from_other_code_never_mix(tmp_path, monkeypatch):

@@ -1,5 +1,3 @@
-import math
-
 import numpy as np
 import pytest
 
@@ -123,4 +121,3 @@ def test_rmpc_avoids_in_a_few_static_episodes():
     ctrl = RMPCController()
     outcomes = [_run(ctrl, 40 + s)[1]["outcome"] for s in range(3)]
     assert outcomes.count("success") >= 2 and "collision" not in outcomes
-    _ = math

@@ -18,6 +18,7 @@ import numpy as np
 
 from auvctl.control.autopilot import Autopilot
 from auvctl.control.base import Controller, input_to_action
+from auvctl.model.remus100 import rotation_matrix
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,7 @@ class APFController(Controller):
         d = np.linalg.norm(ob["pos"] - pos, axis=1) if len(ob["radius"]) else np.zeros(0)
         clear = d - ob["radius"] - self.auv_r
         seen = clear <= self.sense  # only what the sensor detects
-        vel = _ground_velocity(x)
+        vel = ground_velocity(x)
         direction = potential_direction(
             pos,
             vel,
@@ -135,15 +136,6 @@ class APFController(Controller):
         return input_to_action(u, self.autopilot.u_min, self.autopilot.u_max)
 
 
-def _ground_velocity(x: np.ndarray) -> np.ndarray:
-    phi, th, psi = x[3], x[4], x[5]
-    cphi, sphi, cth, sth = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
-    cps, sps = math.cos(psi), math.sin(psi)
-    R = np.array(
-        [
-            [cps * cth, -sps * cphi + cps * sth * sphi, sps * sphi + cps * cphi * sth],
-            [sps * cth, cps * cphi + sphi * sth * sps, -cps * sphi + sth * sps * cphi],
-            [-sth, cth * sphi, cth * cphi],
-        ]
-    )
-    return R @ x[6:9]
+def ground_velocity(x: np.ndarray) -> np.ndarray:
+    """Velocity over ground (NED, m/s) of state x: R_b^n [u, v, w]."""
+    return rotation_matrix(x[3], x[4], x[5]) @ x[6:9]

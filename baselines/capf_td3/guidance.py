@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from auvctl.baselines.apf.controller import APFConfig, _ground_velocity, potential_direction
+from auvctl.baselines.apf.controller import APFConfig, ground_velocity, potential_direction
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class CAPFGuidance:
         seen = clear <= sense
         direction = potential_direction(
             pos,
-            _ground_velocity(x),
+            ground_velocity(x),
             info["goal"],
             ob["pos"][seen],
             ob["vel"][seen],

@@ -178,13 +178,12 @@ class LTVQP:
                 r += 1
         self.r_dep = r
         for k in range(N):
-            for sign in (1, -1):
+            for _ in range(2):  # z + s >= lo, z - s <= hi
                 rows.append(r)
                 cols.append(self.ix(k + 1) + 2)
                 rows.append(r)
                 cols.append(self.is_dep(k))
                 r += 1
-                _ = sign
         self.r_th = r
         for k in range(N):
             for i in STATE_BOUNDED:

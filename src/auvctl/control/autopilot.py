@@ -21,6 +21,7 @@ import control
 import numpy as np
 
 from auvctl.model import AUVModel, initial_state
+from auvctl.model.remus100 import rotation_matrix
 
 LAT_IDX = (7, 9, 11, 3, 5)  # v, p, r, phi, psi
 LON_IDX = (8, 10, 4, 2)  # w, q, theta, z
@@ -45,17 +46,7 @@ def _wrap(a: float) -> float:
 
 def _body(x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """NED vector v in the body frame of state x: R_b^n(phi, theta, psi)^T v."""
-    cphi, sphi = math.cos(x[3]), math.sin(x[3])
-    cth, sth = math.cos(x[4]), math.sin(x[4])
-    cps, sps = math.cos(x[5]), math.sin(x[5])
-    R = np.array(
-        [
-            [cps * cth, -sps * cphi + cps * sth * sphi, sps * sphi + cps * cphi * sth],
-            [sps * cth, cps * cphi + sphi * sth * sps, -cps * sphi + sth * sps * cphi],
-            [-sth, cth * sphi, cth * cphi],
-        ]
-    )
-    return R.T @ np.asarray(v, dtype=float)
+    return rotation_matrix(x[3], x[4], x[5]).T @ np.asarray(v, dtype=float)
 
 
 class Autopilot:

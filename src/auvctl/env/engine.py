@@ -114,7 +114,9 @@ class AUVAvoidCore:
 
     # ------------------------------------------------------------------ reset
     def reset_env(self, i: int, seed: int) -> Episode:
-        """Start episode ``seed`` in slot i (world from the seed alone)."""
+        """Start episode ``seed`` in slot i (world from the seed alone).  Call
+        :meth:`refresh` once after resetting slots: it samples the current and builds the
+        observations of every slot."""
         sc = self.config.scenario
         ep = generate_episode(sc, seed)
         x0 = initial_state(*ep.start, psi=ep.psi0, u0=ep.u0)
@@ -144,8 +146,6 @@ class AUVAvoidCore:
         self.episode_seed[i] = ep.seed
         self._terms[i] = 0.0
         self.reward[i] = 0.0
-        vc, ok = self.current.sample(self.sim.x, self.t)
-        self.vc[i], self.vc_valid[i] = vc[i], ok[i]
         return ep
 
     # ------------------------------------------------------------------- step

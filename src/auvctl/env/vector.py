@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -214,4 +213,3 @@ def make_sb3_vec_env(
 
 
 __all__ = ["AUVAvoidVectorEnv", "make_sb3_vec_env"]
-_ = gym  # gymnasium is the API this module implements

@@ -22,6 +22,7 @@ there is no second copy of the dynamics.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -63,6 +64,20 @@ def _euler_rate(sphi, cphi, sth, cth):  # type: ignore[no-untyped-def]
         ca.horzcat(1, sphi * tth, cphi * tth),
         ca.horzcat(0, cphi, -sphi),
         ca.horzcat(0, sphi * inv_c, cphi * inv_c),
+    )
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Numeric R_b^n (3 x 3, ZYX): the same matrix as :func:`rotation_body_to_ned`."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [cps * cth, -sps * cphi + cps * sth * sphi, sps * sphi + cps * cphi * sth],
+            [sps * cth, cps * cphi + sphi * sth * sps, -cps * sphi + sth * sps * cphi],
+            [-sth, cth * sphi, cth * cphi],
+        ]
     )
 
 

@@ -18,12 +18,13 @@ import hashlib
 import json
 import os
 import platform
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from auvctl.provenance import git_commit
 
 FORMAT = "auvctl-checkpoint/1"
 
@@ -45,20 +46,6 @@ def _sha256(path: Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def _versions() -> dict[str, str]:
@@ -97,7 +84,7 @@ def save_checkpoint(base: str | Path, tensors: dict[str, Any], meta: dict[str, A
         "tensors_sha256": _sha256(tmp_st),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "versions": _versions(),
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(),
         "meta": meta,
     }
     tmp_js = js_path.with_name(js_path.name + ".tmp")

@@ -29,6 +29,7 @@ class NumpyMLP:
     biases: Sequence[np.ndarray]
     activation: str = "relu"
     output: str = "identity"
+    dtype: type = np.float32  # torch trains in float32; float32 matvecs are also faster
 
     def __post_init__(self) -> None:
         if len(self.weights) != len(self.biases) or not self.weights:
@@ -38,8 +39,9 @@ class NumpyMLP:
                 raise ValueError(
                     f"unknown activation {name!r}; choose from {', '.join(ACTIVATIONS)}"
                 )
-        self._wt = [np.ascontiguousarray(np.asarray(w, dtype=np.float64).T) for w in self.weights]
-        self._b = [np.asarray(b, dtype=np.float64) for b in self.biases]
+        self._wt = [np.ascontiguousarray(np.asarray(w, dtype=self.dtype).T) for w in self.weights]
+        self._b = [np.asarray(b, dtype=self.dtype) for b in self.biases]
+        self._buf = [np.empty(b.shape[0], dtype=self.dtype) for b in self._b]  # one sample
         for w, b in zip(self._wt, self._b, strict=True):
             if w.shape[1] != b.shape[0]:
                 raise ValueError(f"weight {w.T.shape} and bias {b.shape} do not match")
@@ -51,19 +53,26 @@ class NumpyMLP:
         return int(self._wt[0].shape[0])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        h = np.asarray(x, dtype=np.float64)
+        """Outputs for one input (n_in,) or a batch (B, n_in); a single input reuses
+        preallocated buffers (the per-decision hot path)."""
+        h = np.asarray(x, dtype=self.dtype)
+        single = h.ndim == 1
         last = len(self._wt) - 1
         relu = self.activation == "relu"
         for i, (w, b) in enumerate(zip(self._wt, self._b, strict=True)):
-            h = h @ w
+            if single:
+                h = np.matmul(h, w, out=self._buf[i])
+            else:
+                h = h @ w
             h += b
             if i == last:
-                h = self._out(h)
+                if self.output != "identity":
+                    h = self._out(h)
             elif relu:
-                np.maximum(h, 0.0, out=h)  # in place: the hot path of every decision
+                np.maximum(h, 0.0, out=h)
             else:
                 h = self._act(h)
-        return h
+        return h.copy() if single else h
 
     @classmethod
     def from_state_dict(
