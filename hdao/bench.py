@@ -6,56 +6,119 @@ import argparse
 import dataclasses
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from auvctl.hdao.config import METHOD_CONFIGS
-from auvctl.hdao.policy import PolicyController
+from auvctl.hdao.policy import HDAOController, PolicyController
 from auvctl.hdao.trainer import Trainer
 
 
-def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any], str]:
-    """Environment steps per second, including PPO updates, and numpy decision time."""
-    quick = bool(getattr(args, "quick", False))
-    updates = 1 if quick else 4
-    res: dict[str, Any] = {}
-    lines = ["auvctl bench train  (paper settings: rollout 1024, batch 64, 10 epochs, 1 thread)"]
-    for method, cfg in METHOD_CONFIGS.items():
-        cfg = dataclasses.replace(cfg, eval_every=10**9, checkpoint_every=10**9)
-        with tempfile.TemporaryDirectory() as tmp:
-            tr = Trainer(cfg, Path(tmp), log=lambda m: None)
-            tr.collect()  # warm-up
-            t_collect = t_learn = 0.0
-            steps = 0
-            for _ in range(updates):
-                t0 = time.perf_counter()
-                batch = tr.collect()
-                t1 = time.perf_counter()
-                tr.learn(batch)
-                t2 = time.perf_counter()
-                t_collect += t1 - t0
-                t_learn += t2 - t1
-                steps += len(batch["adv"])
-            tr.export_policy("policy")
-            ctrl = PolicyController(Path(tmp) / "policy")
-            obs = tr.cores[0].observe()[0]
-            ctrl.act(obs, {})
-            n = 2000
+def _latency(fn: Callable[[], Any], n: int = 2000) -> float:
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def _bench_ppo_family(method: str, updates: int) -> dict[str, Any]:
+    cfg = dataclasses.replace(METHOD_CONFIGS[method], eval_every=10**9, checkpoint_every=10**9)
+    with tempfile.TemporaryDirectory() as tmp:
+        tr = Trainer(cfg, Path(tmp), log=lambda m: None)
+        tr.collect()  # warm-up
+        t_collect = t_learn = 0.0
+        steps = 0
+        for _ in range(updates):
             t0 = time.perf_counter()
-            for _ in range(n):
-                ctrl.act(obs, {})
-            decision_us = (time.perf_counter() - t0) / n * 1e6
-        r = {
+            s0 = tr.step
+            batch = tr.collect()
+            t1 = time.perf_counter()
+            tr.learn(batch)
+            t2 = time.perf_counter()
+            t_collect += t1 - t0
+            t_learn += t2 - t1
+            steps += tr.step - s0
+        tr.export_policy("policy")
+        cls = HDAOController if cfg.hierarchical else PolicyController
+        ctrl = cls(Path(tmp) / "policy")
+        core = tr.cores[0]
+        obs, info = core.observe()[0], core.world_state(0)
+        ctrl.reset(0, {})
+        r: dict[str, Any] = {
             "env_steps_per_s": steps / (t_collect + t_learn),
             "collect_steps_per_s": steps / t_collect,
             "update_s": t_learn / updates,
-            "decision_us": decision_us,
         }
+        if cfg.hierarchical:
+
+            def both() -> None:
+                ctrl._need = True
+                ctrl.decide(obs, info)
+
+            r["decision_us"] = _latency(both)
+            ctrl._need = False
+            ctrl._macro = -(10**9)  # keep the high level asleep: no period end, far target
+            ctrl.target = (1e6, 1e6, 1e6)
+            r["low_level_us"] = _latency(lambda: ctrl.decide(obs, info))
+        else:
+            r["decision_us"] = _latency(lambda: ctrl.decide(obs, info))
+    return r
+
+
+def _bench_capf_td3(decisions: int) -> dict[str, Any]:
+    from auvctl.baselines.capf_td3.controller import CAPFTD3Controller
+    from auvctl.baselines.capf_td3.train import TD3Config, TD3Trainer
+
+    cfg = dataclasses.replace(TD3Config(), prefill=300, eval_every=10**9, checkpoint_every=10**9)
+    with tempfile.TemporaryDirectory() as tmp:
+        tr = TD3Trainer(cfg, Path(tmp), log=lambda m: None)
+        tr.prefill()
+        start = tr.env_steps
+        t0 = time.perf_counter()
+        tr.train(total_steps=start + decisions * cfg.wrapper.decision_steps)
+        dt = time.perf_counter() - t0
+        ctrl = CAPFTD3Controller(Path(tmp) / "policy")
+        env = tr.eval_envs[0].env
+        obs, info = env.reset(seed=1)
+        ctrl.reset(1, {**info, "config": env.config})
+
+        def decide() -> None:
+            ctrl._k = 0
+            ctrl.act(obs, info)
+
+        return {
+            "env_steps_per_s": (tr.env_steps - start) / dt,
+            "decision_us": _latency(decide),
+        }
+
+
+def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any], str]:
+    """Environment steps per second, including updates, and numpy decision time."""
+    quick = bool(getattr(args, "quick", False))
+    updates = 1 if quick else 4
+    methods = ["ppo", "hdao"] if quick else list(METHOD_CONFIGS)
+    res: dict[str, Any] = {}
+    cfg = METHOD_CONFIGS["ppo"]
+    lines = [
+        f"auvctl bench train  (rollout {cfg.rollout}, batch {cfg.batch_size}, "
+        f"{cfg.epochs} epochs, a decision every {cfg.action_repeat} steps, 1 thread)"
+    ]
+    for method in methods:
+        r = _bench_ppo_family(method, updates)
         res[method] = r
+        extra = f", low level alone {r['low_level_us']:.1f} us" if "low_level_us" in r else ""
         lines.append(
             f"  {method}: {r['env_steps_per_s']:,.0f} env-steps/s with updates "
             f"(collection alone {r['collect_steps_per_s']:,.0f}/s, "
-            f"{r['update_s']:.2f} s per update); one decision {decision_us:.1f} us "
-            "(goal <= 50 us)"
+            f"{r['update_s']:.2f} s per update); one decision {r['decision_us']:.1f} us"
+            f"{extra} (goal <= 50 us)"
         )
+    r = _bench_capf_td3(200 if quick else 2000)
+    res["capf-td3"] = r
+    lines.append(
+        f"  capf-td3: {r['env_steps_per_s']:,.0f} env-steps/s with updates; one decision "
+        f"{r['decision_us']:.1f} us (actor + C-APF + autopilots)"
+    )
     return res, "\n".join(lines)

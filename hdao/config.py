@@ -11,6 +11,10 @@ from typing import Any
 class TrainConfig:
     """PPO settings (paper Tables 1-2 where it gives them) and the environment variant.
 
+    ``hierarchical=False`` is the flat ``ppo`` baseline; ``True`` adds HDAO's high level
+    (subgoal + mode every ``macro_steps`` steps, docs/hdao.md) and ``curiosity`` is the
+    bonus weight lambda of R_aug = (1 - lambda) R + lambda R_bonus (0 disables it).
+
     ``rollout`` is the paper's "training steps" 1024 read as the PPO rollout length (total
     over all environments); batch 64, gamma 0.99, ReLU networks, actor/critic learning rates
     1e-4 / 2.5e-4 and hidden sizes (256, 128, 128) of its low level.  Values the paper
@@ -21,6 +25,7 @@ class TrainConfig:
     scenarios: tuple[str, ...] = ("static", "low-speed", "high-speed")
     envs_per_scenario: int = 3
     rollout: int = 1024
+    action_repeat: int = 1  # decisions hold for this many 0.1 s environment steps
     batch_size: int = 64
     epochs: int = 10
     gamma: float = 0.99
@@ -34,6 +39,7 @@ class TrainConfig:
     actor_hidden: tuple[int, ...] = (256, 128, 128)
     critic_hidden: tuple[int, ...] = (256, 128, 128)
     log_std_bounds: tuple[float, float] = (-5.0, 0.5)
+    log_std_init: float = -0.5
     total_steps: int = 1_000_000
     eval_every: int = 10  # updates
     eval_episodes: int = 10  # per scenario, on "train-eval" seeds (never compare's)
@@ -41,6 +47,20 @@ class TrainConfig:
     seed: int = 0
     torch_threads: int = 1
     env: dict[str, Any] = field(default_factory=dict)  # environment keywords (risk, ...)
+    # --- HDAO (unused when hierarchical is False)
+    hierarchical: bool = False
+    macro_steps: int = 10  # T: high-level period in low-level steps
+    subgoal_scale: tuple[float, float, float] = (4.0, 4.0, 2.0)  # m, |g| bound (N, E, D)
+    subgoal_reached: float = 0.5  # m: the macro step ends early within this of the target
+    lambda_subgoal: float = 0.02  # 1/m per step: the low level's -|s + g - s'| term
+    lambda_subgoal_heading: float = 0.02  # 1/rad per step: heading error to the subgoal
+    r_root: float = 0.2  # +r_root for the right mode, -r_root otherwise (per macro step)
+    mode_risk: tuple[float, float] = (0.05, 0.3)  # right mode: navigate <= lo < both < hi <= avoid
+    curiosity: float = 0.0  # lambda of the entropy bonus
+    high_actor_hidden: tuple[int, ...] = (256, 256, 128)
+    high_critic_hidden: tuple[int, ...] = (256, 256, 128)
+    lr_high_actor: float = 1e-4
+    lr_high_critic: float = 2.5e-4
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -48,7 +68,16 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         d = dict(d)
-        for k in ("scenarios", "actor_hidden", "critic_hidden", "log_std_bounds"):
+        for k in (
+            "scenarios",
+            "actor_hidden",
+            "critic_hidden",
+            "log_std_bounds",
+            "subgoal_scale",
+            "mode_risk",
+            "high_actor_hidden",
+            "high_critic_hidden",
+        ):
             if k in d:
                 d[k] = tuple(d[k])
         return cls(**d)
@@ -62,7 +91,46 @@ class TrainConfig:
         return -(-self.rollout // self.n_envs)
 
 
-#: the flat PPO baseline: the same observation and low-level reward as HDAO (CTI included)
+#: settings every method shares; where they depart from the paper's Tables 1-2 (learning
+#: rates 1e-4 / 2.5e-4, batch 64, rollout 1024, a decision every 0.1 s) the reason and
+#: the evidence are in docs/training.md: at the paper's settings no run here learned the
+#: task within a session's budget.
+BASE = TrainConfig(
+    envs_per_scenario=4,
+    rollout=3072,
+    batch_size=256,
+    lr_actor=3e-4,
+    lr_critic=3e-4,
+    lr_high_actor=3e-4,
+    lr_high_critic=3e-4,
+    log_std_bounds=(-5.0, 0.0),
+    log_std_init=-0.5,
+    action_repeat=5,
+    total_steps=5_000_000,
+    eval_every=5,
+    checkpoint_every=5,
+)
+
+#: HDAO's own settings: the hierarchy (a macro step is 10 decisions = 5 s) and curiosity
+_HDAO = dataclasses.replace(
+    BASE,
+    hierarchical=True,
+    subgoal_scale=(8.0, 8.0, 3.0),
+    subgoal_reached=1.0,
+    curiosity=0.01,
+)
+
+#: one trainer; the methods differ by configuration only.  ``ppo`` is flat, with the same
+#: observation and low-level reward as HDAO (CTI included) so the ablation is fair.
 METHOD_CONFIGS: dict[str, TrainConfig] = {
-    "ppo": TrainConfig(method="ppo"),
+    "ppo": dataclasses.replace(BASE, method="ppo"),
+    "hdao": dataclasses.replace(_HDAO, method="hdao"),
+    # CTI out of the observation; the avoidance reward is a plain distance penalty
+    "hdao-co": dataclasses.replace(
+        _HDAO,
+        method="hdao-co",
+        env={"risk": "distance", "observation": {"risk_in_obs": False}},
+    ),
+    "hdao-dcpa": dataclasses.replace(_HDAO, method="hdao-dcpa", env={"risk": "dcpa"}),
+    "hdao-tcpa": dataclasses.replace(_HDAO, method="hdao-tcpa", env={"risk": "tcpa"}),
 }

@@ -1,32 +1,29 @@
-"""Registry factories of the learned methods (``ppo`` now; the HDAO family follows).
+"""Registry factories of the learned methods of the HDAO family and flat PPO.
 
-Weights ship under ``models/<method>/policy.{json,safetensors}`` in the repository, or
-wherever ``weights=`` (``--method-option`` in a later step) points.  Missing weights make
+Weights ship under ``models/<method>/policy.{json,safetensors}``
+(:mod:`auvctl.training.models`), or wherever ``weights=`` points.  Missing weights make
 the method unavailable with a one-line reason, and ``auvctl compare`` runs the rest.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from auvctl.control.base import Controller, MethodUnavailable
-from auvctl.hdao.policy import PolicyController
+from auvctl.hdao.policy import HDAOController, PolicyController
 from auvctl.training.checkpoint import CheckpointError
-
-#: the repository's models/ folder (editable installs); ``$AUVCTL_MODELS`` overrides
-MODELS = Path(os.environ.get("AUVCTL_MODELS", Path(__file__).resolve().parents[1] / "models"))
+from auvctl.training.models import policy_path
 
 
-def _load(method: str, weights: str | Path | None) -> Controller:
-    path = Path(weights) if weights else MODELS / method / "policy"
+def _load(method: str, weights: str | Path | None, cls: type[PolicyController]) -> Controller:
+    path = policy_path(method, weights)
     if not path.with_name(path.name + ".json").exists():
         raise MethodUnavailable(
             f"{method} unavailable: no trained weights at {path}.json "
             f"(train them with `auvctl train {method}`)"
         )
     try:
-        ctrl = PolicyController(path)
+        ctrl = cls(path)
     except CheckpointError as exc:
         raise MethodUnavailable(f"{method} unavailable: {exc}") from None
     ctrl.name = method  # type: ignore[misc]
@@ -35,4 +32,24 @@ def _load(method: str, weights: str | Path | None) -> Controller:
 
 def make_ppo(weights: str | Path | None = None) -> Controller:
     """The flat PPO baseline with its shipped (or given) weights."""
-    return _load("ppo", weights)
+    return _load("ppo", weights, PolicyController)
+
+
+def make_hdao(weights: str | Path | None = None) -> Controller:
+    """HDAO (CTI in observation and reward)."""
+    return _load("hdao", weights, HDAOController)
+
+
+def make_hdao_co(weights: str | Path | None = None) -> Controller:
+    """HDAO-CO: no CTI in the observation, a plain distance penalty for avoidance."""
+    return _load("hdao-co", weights, HDAOController)
+
+
+def make_hdao_dcpa(weights: str | Path | None = None) -> Controller:
+    """HDAO with a DCPA-based risk in place of the CTI."""
+    return _load("hdao-dcpa", weights, HDAOController)
+
+
+def make_hdao_tcpa(weights: str | Path | None = None) -> Controller:
+    """HDAO with a TCPA-based risk in place of the CTI."""
+    return _load("hdao-tcpa", weights, HDAOController)

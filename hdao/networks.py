@@ -29,6 +29,7 @@ class GaussianActor(nn.Module):
         act_dim: int,
         hidden: tuple[int, ...],
         log_std_bounds: tuple[float, float],
+        log_std_init: float = -0.5,
     ) -> None:
         super().__init__()
         self.body = mlp((obs_dim, *hidden))
@@ -39,7 +40,7 @@ class GaussianActor(nn.Module):
         nn.init.orthogonal_(self.mean.weight, 0.01)
         nn.init.zeros_(self.mean.bias)
         nn.init.orthogonal_(self.log_std.weight, 0.01)
-        nn.init.constant_(self.log_std.bias, -0.5)
+        nn.init.constant_(self.log_std.bias, log_std_init)
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = self.relu(self.body(obs))
@@ -65,3 +66,40 @@ class Critic(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs).squeeze(-1)
+
+
+class HighLevelActor(nn.Module):
+    """HDAO's high level: a Gaussian over the (pre-tanh) subgoal and a categorical mode.
+
+    ``forward`` returns (subgoal mean, subgoal log-std, mode logits); the subgoal applied is
+    ``tanh(sample) * scale`` (the scale lives in the trainer's configuration).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        subgoal_dim: int,
+        n_modes: int,
+        hidden: tuple[int, ...],
+        log_std_bounds: tuple[float, float],
+        log_std_init: float = -0.5,
+    ) -> None:
+        super().__init__()
+        self.gauss = GaussianActor(obs_dim, subgoal_dim, hidden, log_std_bounds, log_std_init)
+        self.mode = nn.Linear(hidden[-1], n_modes)
+        nn.init.orthogonal_(self.mode.weight, 0.01)
+        nn.init.zeros_(self.mode.bias)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        h = self.gauss.relu(self.gauss.body(obs))
+        log_std = torch.clamp(self.gauss.log_std(h), self.gauss.lo, self.gauss.hi)
+        return self.gauss.mean(h), log_std, self.mode(h)
+
+    @staticmethod
+    def mode_log_prob(logits: torch.Tensor, mode: torch.Tensor) -> torch.Tensor:
+        return torch.log_softmax(logits, -1).gather(-1, mode.long().unsqueeze(-1)).squeeze(-1)
+
+    @staticmethod
+    def mode_entropy(logits: torch.Tensor) -> torch.Tensor:
+        logp = torch.log_softmax(logits, -1)
+        return -(logp.exp() * logp).sum(-1)

@@ -1,7 +1,14 @@
-"""Controllers that run trained policies with numpy (no torch at decision time)."""
+"""Controllers that run trained policies with numpy (no torch at decision time).
+
+:class:`PolicyController` runs a flat policy (``ppo``); :class:`HDAOController` the two
+levels of HDAO and its variants.  Both hold each decision for the ``action_repeat``
+environment steps the policy was trained with, and take the deterministic action (mean
+subgoal and action, most likely mode).
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -9,8 +16,34 @@ import numpy as np
 
 from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
+from auvctl.hdao.hierarchy import MODES
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
-from auvctl.training.inference import NumpyMLP, ObservationNormaliser
+from auvctl.training.inference import NumpyMLP
+
+
+def _head_mlp(tensors: dict[str, np.ndarray], prefix: str, heads: list[str]) -> NumpyMLP:
+    """The body layers of ``prefix`` then the named heads stacked into one output layer."""
+    body = NumpyMLP.from_state_dict(tensors, prefix + "body.")
+    w = np.concatenate([tensors[f"{h}.weight"] for h in heads])
+    b = np.concatenate([tensors[f"{h}.bias"] for h in heads])
+    return NumpyMLP([*body.weights, w], [*body.biases, b])
+
+
+class _FastNormaliser:
+    """``clip((obs - mean) / sqrt(var + 1e-8), -10, 10)`` in float32, preallocated."""
+
+    def __init__(self, mean: np.ndarray, var: np.ndarray, size: int) -> None:
+        self.mean = np.asarray(mean, np.float32)
+        self.inv = (1.0 / np.sqrt(np.asarray(var, np.float64) + 1e-8)).astype(np.float32)
+        self.buf = np.zeros(size, np.float32)  # room for appended context features
+        self.n = self.mean.shape[0]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        v = self.buf[: self.n]
+        np.subtract(obs, self.mean, out=v)
+        np.multiply(v, self.inv, out=v)
+        np.clip(v, -10.0, 10.0, out=v)
+        return self.buf
 
 
 class PolicyController(Controller):
@@ -24,21 +57,97 @@ class PolicyController(Controller):
         meta = side["meta"]
         self.config = TrainConfig.from_dict(meta["config"])
         self.env_overrides = dict(self.config.env)  # the observation it was trained on
-        body = NumpyMLP.from_state_dict(tensors, "actor.body.")
+        self.meta = meta
+        self._load(tensors, int(meta["obs_dim"]), str(weights))
+        self._k = 0
+        self._a = np.zeros(3)
+
+    def _load(self, tensors: dict[str, np.ndarray], obs_dim: int, where: str) -> None:
         # body layers, ReLU, then the mean head: one MLP, one call per decision
-        self.net = NumpyMLP(
-            [*body.weights, tensors["actor.mean.weight"]],
-            [*body.biases, tensors["actor.mean.bias"]],
-        )
-        self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"])
-        if self.net.in_features != int(meta["obs_dim"]):
+        self.net = _head_mlp(tensors, "actor.", ["actor.mean"])
+        self.norm = _FastNormaliser(tensors["rms.mean"], tensors["rms.var"], obs_dim)
+        if self.net.in_features != obs_dim:
             raise CheckpointError(
-                f"{weights}: network input {self.net.in_features} does not "
-                f"match the observation size {meta['obs_dim']}"
+                f"{where}: network input {self.net.in_features} does not "
+                f"match the observation size {obs_dim}"
             )
 
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+    def reset(self, seed: int, world: dict[str, Any]) -> None:
+        self._k = 0
+
+    def decide(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """One decision (no action hold), clipped to [-1, 1]."""
         a = self.net(self.norm(obs)).astype(np.float64)
+        np.maximum(a, -1.0, out=a)
+        np.minimum(a, 1.0, out=a)
+        return a
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self._k % self.config.action_repeat == 0:
+            self._a = self.decide(obs, info)
+        self._k += 1
+        return self._a
+
+
+class HDAOController(PolicyController):
+    """HDAO's two levels: every ``macro_steps`` decisions (or when the subgoal is reached)
+    the high level sets a subgoal target (NED, m) and a mode; every decision the low
+    level acts on the observation, the remaining subgoal and the mode.  ``info`` must hold
+    ``auv_state`` (the harness passes it)."""
+
+    name: ClassVar[str] = "hdao"
+
+    def _load(self, tensors: dict[str, np.ndarray], obs_dim: int, where: str) -> None:
+        cfg = self.config
+        if not cfg.hierarchical or "actor_h.gauss.mean.weight" not in tensors:
+            raise CheckpointError(f"{where}: not a hierarchical (HDAO) policy")
+        n_ctx = 3 + len(MODES)
+        self.low = _head_mlp(tensors, "actor.", ["actor.mean"])
+        self.high = _head_mlp(tensors, "actor_h.gauss.", ["actor_h.gauss.mean", "actor_h.mode"])
+        self.norm = _FastNormaliser(tensors["rms.mean"], tensors["rms.var"], obs_dim + n_ctx)
+        if self.low.in_features != obs_dim + n_ctx or self.high.in_features != obs_dim:
+            raise CheckpointError(f"{where}: network sizes do not match the observation")
+        self.scale = np.asarray(cfg.subgoal_scale, np.float64)
+        self.obs_dim = obs_dim
+        self.target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.mode = 0
+        self._macro = 0
+        self._need = True
+        self._onehot = np.eye(len(MODES), dtype=np.float32)
+
+    def reset(self, seed: int, world: dict[str, Any]) -> None:
+        super().reset(seed, world)
+        self._macro = 0
+        self._need = True
+
+    def decide(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        x = info["auv_state"]
+        px, py, pz, psi = float(x[0]), float(x[1]), float(x[2]), float(x[5])
+        buf = self.norm(obs)
+        n = self.obs_dim
+        t = self.target
+        if not self._need and (
+            self._macro >= self.config.macro_steps
+            or math.dist((t[0], t[1], t[2]), (px, py, pz)) < self.config.subgoal_reached
+        ):
+            self._need = True
+        if self._need:
+            out = self.high(buf[:n])
+            g = np.tanh(out[:3].astype(np.float64)) * self.scale
+            self.target = t = (px + g[0], py + g[1], pz + g[2])
+            self.mode = int(np.argmax(out[3:]))
+            self._macro = 0
+            self._need = False
+        # remaining subgoal in the yaw frame (hierarchy.subgoal_context, one sample)
+        dx, dy, dz = t[0] - px, t[1] - py, t[2] - pz
+        c, s = math.cos(psi), math.sin(psi)
+        sc = self.scale
+        buf[n] = (c * dx + s * dy) / sc[0]
+        buf[n + 1] = (-s * dx + c * dy) / sc[1]
+        buf[n + 2] = dz / sc[2]
+        buf[n + 3 :] = self._onehot[self.mode]
+        self._macro += 1
+        a = self.low(buf).astype(np.float64)
         np.maximum(a, -1.0, out=a)
         np.minimum(a, 1.0, out=a)
         return a

@@ -35,3 +35,75 @@ def test_wrapper_spaces_and_zero_correction_follows_the_capf_path():
             outcome = info["outcome"]
             break
     assert outcome in ("success", "timeout")
+
+
+def _tiny_td3(**kw):
+    import dataclasses
+
+    from auvctl.baselines.capf_td3.train import TD3Config
+
+    base = TD3Config(
+        scenarios=("static",),
+        envs_per_scenario=2,
+        hidden=(32, 32),
+        buffer_size=2_000,
+        batch_size=32,
+        prefill=40,
+        eval_every=40,
+        checkpoint_every=40,
+        eval_episodes=1,
+        total_steps=600,
+        env={"start_goal_distance": (20.0, 25.0), "time_limit": 30.0},
+    )
+    return dataclasses.replace(base, **kw)
+
+
+def test_td3_checkpoint_round_trip_and_controller(tmp_path):
+    import torch
+
+    from auvctl.baselines.capf_td3 import make_controller
+    from auvctl.baselines.capf_td3.train import TD3Trainer
+    from auvctl.world.scenarios import get_scenario
+
+    cfg = _tiny_td3()
+    tr = TD3Trainer(cfg, tmp_path / "t", log=lambda m: None)
+    tr.train()
+    assert tr.env_steps >= 600
+    assert (tmp_path / "t" / "eval.csv").exists()
+    # the numpy controller acts like the torch actor on the augmented observation
+    ctrl = make_controller(weights=tmp_path / "t" / "policy")
+    env = CAPFTD3Env(AUVAvoidEnv(scenario="static", **cfg.env), cfg.wrapper)
+    obs_aug, info = env.reset(seed=5)
+    ctrl.reset(5, {**info, "config": env.env.config})
+    with torch.no_grad():
+        ref = tr.model.policy.actor(torch.from_numpy(obs_aug[None]))[0].numpy()
+    raw_obs = obs_aug[: -CAPFTD3Env.N_EXTRA]
+    a = ctrl.act(raw_obs, info)
+    assert np.allclose(ctrl._a, ref, atol=1e-5)
+    assert np.allclose(a, env.env_action(ref), atol=1e-5)
+    assert get_scenario("static").dt == env.env.config.scenario.dt
+
+    # resume: networks, optimisers, buffer and counters come back
+    tr2 = TD3Trainer(cfg, tmp_path / "t", log=lambda m: None)
+    tr2.load()
+    assert tr2.decisions == tr.decisions
+    assert tr2.model.replay_buffer.pos == tr.model.replay_buffer.pos
+    for (k1, v1), (k2, v2) in zip(
+        tr.model.policy.state_dict().items(), tr2.model.policy.state_dict().items(), strict=True
+    ):
+        assert k1 == k2 and torch.equal(v1, v2)
+    n = tr.model.replay_buffer.pos
+    assert np.array_equal(tr2.model.replay_buffer.rewards[:n], tr.model.replay_buffer.rewards[:n])
+    tr2.train(total_steps=900)
+    assert tr2.env_steps >= 900
+
+
+def test_td3_resume_refuses_another_configuration(tmp_path):
+    import pytest
+
+    from auvctl.baselines.capf_td3.train import TD3Trainer
+
+    TD3Trainer(_tiny_td3(total_steps=300), tmp_path / "r", log=lambda m: None).train()
+    other = TD3Trainer(_tiny_td3(total_steps=300, batch_size=16), tmp_path / "r")
+    with pytest.raises(ValueError, match="another configuration"):
+        other.load()

@@ -10,7 +10,7 @@ from auvctl.hdao.trainer import Trainer
 
 TRIVIAL = {
     "obstacles": {"count": (0, 0)},
-    "start_goal_distance": (12.0, 15.0),
+    "start_goal_distance": (20.0, 25.0),
     "time_limit": 40.0,
     "current": "none",
 }

@@ -1,7 +1,29 @@
-"""C-APF-TD3 baseline: potential-field-guided TD3 (``auvctl.baselines.capf_td3``).
-
-Built so far: the constrained potential field (:mod:`.guidance`) and the environment the
-TD3 layer sees (:mod:`.wrapper`).  The TD3 training and the ``capf-td3`` controller with
-shipped weights are the rest of the training issue; until then the method is reported as
-unavailable by ``auvctl compare``.
+"""C-APF-TD3 baseline [24]: a kinematically constrained potential field (:mod:`.guidance`)
+whose commands a TD3 policy corrects (:mod:`.wrapper`), trained with stable-baselines3
+(:mod:`.train`) and run with numpy (:mod:`.controller`).  docs/capf_td3.md has every
+assumption.
 """
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from auvctl.control.base import Controller, MethodUnavailable
+
+def make_controller(weights: str | Path | None = None, **_: Any) -> Controller:
+    """Registry factory: the shipped (or given) weights, else :class:`MethodUnavailable`."""
+    from auvctl.baselines.capf_td3.controller import CAPFTD3Controller
+    from auvctl.training.checkpoint import CheckpointError
+    from auvctl.training.models import policy_path
+
+    path = policy_path("capf-td3", weights)
+    if not path.with_name(path.name + ".json").exists():
+        raise MethodUnavailable(
+            f"capf-td3 unavailable: no trained weights at {path}.json "
+            "(train them with `auvctl train capf-td3`)"
+        )
+    try:
+        return CAPFTD3Controller(path)
+    except CheckpointError as exc:
+        raise MethodUnavailable(f"capf-td3 unavailable: {exc}") from None

@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "train": (
         "train a learned method (resumable, safe checkpoints)",
-        "auvctl.hdao.cli:register_train",
+        "auvctl.commands.train:register",
     ),
     "plot": (
         "plot curves DIR...: training curves (Fig. 5 style)",

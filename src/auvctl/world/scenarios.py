@@ -47,7 +47,7 @@ class Scenario:
     start_goal_distance: tuple[float, float] = (75.0, 85.0)
     depth: tuple[float, float] = (10.0, 40.0)
     max_depth_change: float = 10.0
-    goal_radius: float = 2.0  # d_g
+    goal_radius: float = 5.0  # d_g (m): ~3 vehicle lengths, a third of the turning circle
     near_radius: float = 10.0  # d_n
     sensing_range: float = 20.0  # surface clearance within which obstacles are detected
     auv_radius: float = 0.8  # bounding sphere of the 1.6 m REMUS 100

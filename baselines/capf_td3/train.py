@@ -1,0 +1,449 @@
+"""Training of C-APF-TD3: stable-baselines3's TD3 on :class:`CAPFTD3Env`, resumable.
+
+The SB3 model is always built from the configuration (never ``TD3.load``, which
+unpickles).  A checkpoint (:mod:`auvctl.training.checkpoint`: safetensors + JSON) holds the
+four networks, both optimisers, the replay buffer, the step counters, the RNG states and
+each environment's episode counter; ``--resume`` rebuilds the model and loads them.  The
+episodes that were running when the checkpoint was written are started afresh (the
+environments' inner state is not saved), so a resumed run is equivalent to, not bit-equal
+with, an uninterrupted one.
+
+Before learning, the replay buffer is filled with C-APF roll-outs (corrections drawn from
+N(0, ``prefill_noise``)): TD3 starts from the potential field's behaviour instead of
+uniform random corrections.  Training episodes use ``episode_seed("train", seed, ...)``,
+the periodic deterministic evaluation ``"train-eval"``: never ``compare``'s seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, WrapperConfig
+from auvctl.env.gym_env import AUVAvoidEnv
+from auvctl.seeds import episode_seed
+from auvctl.training.checkpoint import (
+    flatten_state,
+    load_checkpoint,
+    save_checkpoint,
+    unflatten_state,
+)
+
+EVAL_COLUMNS = (
+    "update",
+    "step",
+    "wall_s",
+    "scenario",
+    "success_rate",
+    "collision_rate",
+    "mean_return",
+    "episodes",
+)
+TRAIN_COLUMNS = (
+    "update",
+    "step",
+    "wall_s",
+    "episodes",
+    "mean_return",
+    "success_rate",
+    "actor_loss",
+    "critic_loss",
+    "steps_per_s",
+)
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """TD3 settings (Fujimoto et al. 2018 defaults where [24] gives none; docs/capf_td3.md).
+
+    Steps count TD3 decisions (``wrapper.decision_steps`` environment steps each);
+    ``total_steps`` and ``--steps`` count environment steps, like the PPO trainer.
+    """
+
+    method: str = "capf-td3"
+    scenarios: tuple[str, ...] = ("static", "low-speed", "high-speed")
+    envs_per_scenario: int = 1
+    hidden: tuple[int, ...] = (256, 256)
+    learning_rate: float = 1e-3
+    buffer_size: int = 200_000
+    batch_size: int = 256
+    tau: float = 0.005
+    gamma: float = 0.99
+    gradient_steps: int = 1  # per vector-env step
+    policy_delay: int = 2
+    action_noise: float = 0.1
+    target_policy_noise: float = 0.2
+    target_noise_clip: float = 0.5
+    reward_scale: float = 0.1
+    prefill: int = 5_000  # decisions of C-APF roll-outs in the buffer before learning
+    prefill_noise: float = 0.3
+    total_steps: int = 1_500_000
+    eval_every: int = 10_000  # decisions
+    eval_episodes: int = 10
+    checkpoint_every: int = 10_000  # decisions
+    seed: int = 0
+    torch_threads: int = 1
+    env: dict[str, Any] = field(default_factory=dict)
+    wrapper: WrapperConfig = field(default_factory=WrapperConfig)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TD3Config:
+        d = dict(d)
+        for k in ("scenarios", "hidden"):
+            if k in d:
+                d[k] = tuple(d[k])
+        if isinstance(d.get("wrapper"), dict):
+            d["wrapper"] = WrapperConfig.from_dict(d["wrapper"])
+        return cls(**d)
+
+    @property
+    def n_envs(self) -> int:
+        return self.envs_per_scenario * len(self.scenarios)
+
+
+class _Seeds:
+    """Episode seeds of one training slot: ``train`` seeds ``offset, offset + stride, ...``."""
+
+    def __init__(self, seed: int, scenario: str, offset: int, stride: int) -> None:
+        self.seed, self.scenario, self.k, self.stride = seed, scenario, offset, stride
+
+    def __call__(self) -> int:
+        s = episode_seed("train", self.seed, self.scenario, self.k)
+        self.k += self.stride
+        return s
+
+
+def make_env(cfg: TD3Config, scenario: str, seeds: Any = None) -> CAPFTD3Env:
+    return CAPFTD3Env(AUVAvoidEnv(scenario=scenario, **cfg.env), cfg.wrapper, seeds)
+
+
+class TD3Trainer:
+    """C-APF-TD3 training in ``out`` (same files as the PPO trainer: train.csv, eval.csv,
+    checkpoint, policy, best_policy)."""
+
+    def __init__(self, cfg: TD3Config, out: Path, log: Callable[[str], None] = print) -> None:
+        from stable_baselines3 import TD3
+        from stable_baselines3.common.noise import NormalActionNoise
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        self.cfg, self.out, self.log = cfg, Path(out), log
+        torch.set_num_threads(cfg.torch_threads)
+        self.seeds = [
+            _Seeds(cfg.seed, sc, i, cfg.envs_per_scenario)
+            for sc in cfg.scenarios
+            for i in range(cfg.envs_per_scenario)
+        ]
+        scen = [sc for sc in cfg.scenarios for _ in range(cfg.envs_per_scenario)]
+        self.venv = _ScaleReward(
+            DummyVecEnv(
+                [
+                    lambda sc=sc, s=s: make_env(cfg, sc, s)
+                    for sc, s in zip(scen, self.seeds, strict=True)
+                ]
+            ),
+            cfg.reward_scale,
+        )
+        self.eval_envs = [make_env(cfg, sc) for sc in cfg.scenarios]
+        self.model = TD3(
+            "MlpPolicy",
+            self.venv,
+            learning_rate=cfg.learning_rate,
+            buffer_size=cfg.buffer_size,
+            learning_starts=0,
+            batch_size=cfg.batch_size,
+            tau=cfg.tau,
+            gamma=cfg.gamma,
+            train_freq=1,
+            gradient_steps=cfg.gradient_steps,
+            action_noise=NormalActionNoise(np.zeros(3), cfg.action_noise * np.ones(3)),
+            policy_delay=cfg.policy_delay,
+            target_policy_noise=cfg.target_policy_noise,
+            target_noise_clip=cfg.target_noise_clip,
+            policy_kwargs={"net_arch": list(cfg.hidden)},
+            seed=cfg.seed,
+            device="cpu",
+        )
+        self.decisions = 0  # TD3 decisions (all envs), prefill included
+        self.wall = 0.0
+        self.best_success = -1.0
+        self.finished: list[tuple[float, int]] = []
+        self.ep_return = np.zeros(cfg.n_envs)  # unscaled environment reward
+
+    @property
+    def env_steps(self) -> int:
+        return self.decisions * self.cfg.wrapper.decision_steps
+
+    # --------------------------------------------------------------- data
+    def prefill(self) -> None:
+        """C-APF roll-outs (small random corrections) into the replay buffer."""
+        cfg = self.cfg
+        rng = np.random.default_rng(cfg.seed)
+        obs = self.venv.reset()
+        buf = self.model.replay_buffer
+        while self.decisions < cfg.prefill:
+            act = np.clip(rng.normal(0.0, cfg.prefill_noise, (cfg.n_envs, 3)), -1, 1)
+            new_obs, rew, dones, infos = self.venv.step(act.astype(np.float32))
+            nxt = new_obs.copy()
+            for i, d in enumerate(dones):
+                if d:
+                    nxt[i] = infos[i]["terminal_observation"]
+            buf.add(obs, nxt, act, rew, dones, infos)
+            obs = new_obs
+            self.decisions += cfg.n_envs
+        self.model._last_obs = obs  # learning continues these episodes
+
+    # ----------------------------------------------------------- evaluate
+    def evaluate(self) -> list[dict[str, Any]]:
+        """Deterministic policy on the first ``eval_episodes`` "train-eval" seeds."""
+        rows = []
+        actor = self.model.policy.actor
+        for sc, env in zip(self.cfg.scenarios, self.eval_envs, strict=True):
+            succ = coll = 0
+            rets = []
+            for i in range(self.cfg.eval_episodes):
+                obs, _ = env.reset(seed=episode_seed("train-eval", 0, sc, i))
+                done, ret, info = False, 0.0, {}
+                while not done:
+                    with torch.no_grad():
+                        a = actor(torch.from_numpy(obs[None]))[0].numpy()
+                    obs, r, term, trunc, info = env.step(a)
+                    ret += r
+                    done = term or trunc
+                succ += info["outcome"] == "success"
+                coll += info["outcome"] == "collision"
+                rets.append(ret)
+            n = self.cfg.eval_episodes
+            rows.append(
+                {
+                    "scenario": sc,
+                    "success_rate": succ / n,
+                    "collision_rate": coll / n,
+                    "mean_return": float(np.mean(rets)),
+                    "episodes": n,
+                }
+            )
+        return rows
+
+    # -------------------------------------------------------- checkpoints
+    def state(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        pol = self.model.policy
+        tensors: dict[str, Any] = {f"policy.{k}": v for k, v in pol.state_dict().items()}
+        meta: dict[str, Any] = {
+            "config": self.cfg.as_dict(),
+            "obs_dim": int(self.venv.observation_space.shape[0]),
+            "opt_actor": flatten_state(pol.actor.optimizer.state_dict(), "opt_actor", tensors),
+            "opt_critic": flatten_state(pol.critic.optimizer.state_dict(), "opt_critic", tensors),
+            "decisions": self.decisions,
+            "num_timesteps": int(self.model.num_timesteps),
+            "n_updates": int(self.model._n_updates),
+            "wall_s": self.wall,
+            "best_success": self.best_success,
+            "episode_k": [s.k for s in self.seeds],
+            "numpy_rng": _np_state_to_json(np.random.get_state()),  # noqa: NPY002 (SB3 noise)
+        }
+        buf = self.model.replay_buffer
+        size = buf.buffer_size if buf.full else buf.pos
+        for k in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+            tensors[f"buffer.{k}"] = np.ascontiguousarray(getattr(buf, k)[:size])
+        meta["buffer"] = {"pos": int(buf.pos), "full": bool(buf.full), "size": int(size)}
+        tensors["torch_rng"] = torch.get_rng_state()
+        return tensors, meta
+
+    def save(self, name: str = "checkpoint") -> Path:
+        tensors, meta = self.state()
+        return save_checkpoint(self.out / name, tensors, meta)
+
+    def load(self, name: str = "checkpoint") -> None:
+        tensors, side = load_checkpoint(self.out / name)
+        meta = side["meta"]
+        if meta["config"] != json.loads(json.dumps(self.cfg.as_dict())):
+            raise ValueError(
+                f"{self.out} was trained with another configuration; use another --out"
+            )
+        pol = self.model.policy
+        pol.load_state_dict(
+            {k[7:]: torch.from_numpy(np.array(v)) for k, v in tensors.items() if k[:7] == "policy."}
+        )
+        pol.actor.optimizer.load_state_dict(
+            unflatten_state(meta["opt_actor"], tensors, as_torch=True)
+        )
+        pol.critic.optimizer.load_state_dict(
+            unflatten_state(meta["opt_critic"], tensors, as_torch=True)
+        )
+        buf = self.model.replay_buffer
+        size = int(meta["buffer"]["size"])
+        for k in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+            getattr(buf, k)[:size] = tensors[f"buffer.{k}"]
+        buf.pos, buf.full = int(meta["buffer"]["pos"]), bool(meta["buffer"]["full"])
+        self.decisions = int(meta["decisions"])
+        self.model.num_timesteps = int(meta["num_timesteps"])
+        self.model._n_updates = int(meta["n_updates"])
+        self.wall = float(meta["wall_s"])
+        self.best_success = float(meta["best_success"])
+        for s, k in zip(self.seeds, meta["episode_k"], strict=True):
+            s.k = int(k)
+        np.random.set_state(_np_state_from_json(meta["numpy_rng"]))  # noqa: NPY002
+        torch.set_rng_state(torch.from_numpy(np.array(tensors["torch_rng"])))
+
+    def export_policy(self, name: str) -> Path:
+        """The actor's weights and the configuration: what the controller loads."""
+        tensors = {f"actor.{k}": v for k, v in self.model.policy.actor.state_dict().items()}
+        meta = {
+            "config": self.cfg.as_dict(),
+            "obs_dim": int(self.venv.observation_space.shape[0]),
+            "step": self.env_steps,
+            "kind": "policy",
+            "selection": "best mean success on the train-eval seeds"
+            if name == "best_policy"
+            else "final",
+        }
+        return save_checkpoint(self.out / name, tensors, meta)
+
+    # ----------------------------------------------------------------- run
+    def _append(self, name: str, columns: tuple[str, ...], row: dict[str, Any]) -> None:
+        path = self.out / name
+        new = not path.exists()
+        with path.open("a", newline="") as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            if new:
+                w.writerow(columns)
+            w.writerow([row[c] for c in columns])
+
+    def train(self, total_steps: int | None = None) -> None:
+        """Train until ``total_steps`` environment steps (default: the configuration's)."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        cfg = self.cfg
+        total = total_steps or cfg.total_steps
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "config.json").write_text(json.dumps(cfg.as_dict(), indent=1) + "\n")
+        if self.decisions < cfg.prefill:
+            self.prefill()
+        trainer = self
+
+        class _Hook(BaseCallback):
+            def _on_step(self) -> bool:
+                trainer.decisions += cfg.n_envs
+                trainer.ep_return += self.locals["rewards"] / cfg.reward_scale
+                for i, d in enumerate(self.locals["dones"]):
+                    if d:
+                        ok = self.locals["infos"][i]["outcome"] == "success"
+                        trainer.finished.append((float(trainer.ep_return[i]), int(ok)))
+                        trainer.ep_return[i] = 0.0
+                if trainer.decisions % cfg.eval_every < cfg.n_envs:
+                    trainer._report()
+                if trainer.decisions % cfg.checkpoint_every < cfg.n_envs:
+                    trainer.save()
+                return trainer.env_steps < total
+
+        remaining = max(total - self.env_steps, 0) // cfg.wrapper.decision_steps
+        self._t0 = time.perf_counter()
+        self._d0 = self.decisions
+        if remaining > 0:
+            self.model.learn(remaining, callback=_Hook(), reset_num_timesteps=False)
+        if self.decisions != self._d0:
+            self._report()
+        self.save()
+        self.export_policy("policy")
+
+    def _report(self) -> None:
+        now = time.perf_counter()
+        dt = now - self._t0
+        self.wall += dt
+        rate = (self.decisions - self._d0) * self.cfg.wrapper.decision_steps / max(dt, 1e-9)
+        self._t0, self._d0 = now, self.decisions
+        fin, self.finished = self.finished, []
+        logger = self.model.logger.name_to_value
+        update = self.decisions // self.cfg.eval_every
+        self._append(
+            "train.csv",
+            TRAIN_COLUMNS,
+            {
+                "update": update,
+                "step": self.env_steps,
+                "wall_s": round(self.wall, 3),
+                "episodes": len(fin),
+                "mean_return": float(np.mean([f[0] for f in fin])) if fin else float("nan"),
+                "success_rate": float(np.mean([f[1] for f in fin])) if fin else float("nan"),
+                "actor_loss": float(logger.get("train/actor_loss", np.nan)),
+                "critic_loss": float(logger.get("train/critic_loss", np.nan)),
+                "steps_per_s": rate,
+            },
+        )
+        rows = self.evaluate()
+        for r in rows:
+            self._append(
+                "eval.csv",
+                EVAL_COLUMNS,
+                {"update": update, "step": self.env_steps, "wall_s": round(self.wall, 3), **r},
+            )
+        mean_success = float(np.mean([r["success_rate"] for r in rows]))
+        self.log(
+            f"step {self.env_steps}: eval success "
+            + ", ".join(f"{r['scenario']} {100 * r['success_rate']:.0f} %" for r in rows)
+        )
+        if mean_success > self.best_success:  # chosen on train-eval seeds only
+            self.best_success = mean_success
+            self.export_policy("best_policy")
+        self._t0 = time.perf_counter()  # evaluation time is not training time
+
+
+class _ScaleReward:
+    """Multiplies the vector environment's rewards by ``scale`` (what TD3 learns from)."""
+
+    def __new__(cls, venv: Any, scale: float) -> Any:
+        from stable_baselines3.common.vec_env import VecEnvWrapper
+
+        class ScaleReward(VecEnvWrapper):
+            def reset(self):  # type: ignore[no-untyped-def]
+                return self.venv.reset()
+
+            def step_wait(self):  # type: ignore[no-untyped-def]
+                obs, rew, done, info = self.venv.step_wait()
+                return obs, rew * scale, done, info
+
+        return ScaleReward(venv)
+
+
+def _np_state_to_json(st: tuple[Any, ...]) -> dict[str, Any]:
+    return {
+        "name": st[0],
+        "keys": [int(k) for k in st[1]],
+        "pos": int(st[2]),
+        "has_gauss": int(st[3]),
+        "cached": float(st[4]),
+    }
+
+
+def _np_state_from_json(d: dict[str, Any]) -> tuple[Any, ...]:
+    return (d["name"], np.array(d["keys"], dtype=np.uint32), d["pos"], d["has_gauss"], d["cached"])
+
+
+__all__ = ["TD3Config", "TD3Trainer", "build_trainer", "make_env"]
+
+
+def build_trainer(
+    method: str,
+    seed: int,
+    scenarios: tuple[str, ...],
+    steps: int | None,
+    out: Path,
+    log: Callable[[str], None],
+) -> TD3Trainer:
+    """``auvctl train capf-td3`` (:mod:`auvctl.commands.train`)."""
+    cfg = dataclasses.replace(TD3Config(), seed=seed, scenarios=scenarios)
+    if steps is not None:
+        cfg = dataclasses.replace(cfg, total_steps=steps)
+    return TD3Trainer(cfg, out, log=log)

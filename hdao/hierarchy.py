@@ -1,0 +1,105 @@
+"""The pieces of HDAO's hierarchy (paper Sec. 4.1) as pure array functions.
+
+* Modes: the high level's discrete choice ``e`` routes the low level's reward and is an
+  input of the low-level networks (one-hot).
+* Subgoals: a bounded relative change of position g (NED, m); the target ``s + g`` stays
+  fixed while the vehicle moves, so the remaining subgoal is ``g' = s + g - s'`` (HIRO's
+  transition on the position dimensions only).
+* The "right" mode (for R_root) is read from the environment's own risk term.
+* :func:`smdp_gae`: generalised advantage estimation where one transition spans ``tau``
+  environment steps (discount ``gamma ** tau``); with ``tau = 1`` it is ordinary GAE.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the high level's modes (paper: navigate, avoid, both)
+MODES = ("navigate", "avoid", "both")
+NAVIGATE, AVOID, BOTH = range(3)
+
+#: weights (navigation, avoidance) of the low-level reward in each mode
+MODE_WEIGHTS = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+
+def right_mode(risk: np.ndarray, low: float, high: float) -> np.ndarray:
+    """The mode the situation calls for, from the largest risk value in [0, 1].
+
+    ``risk <= low``: nothing threatens, navigate; ``risk >= high``: avoid; in between both.
+    """
+    risk = np.asarray(risk, dtype=float)
+    return np.where(risk <= low, NAVIGATE, np.where(risk >= high, AVOID, BOTH))
+
+
+def remaining_subgoal(target: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """``g' = s + g - s'``: the target ``s + g`` (NED, m) minus the new position (N, 3)."""
+    return np.asarray(target) - np.asarray(pos)
+
+
+def subgoal_context(
+    target: np.ndarray, pos: np.ndarray, psi: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
+    """The remaining subgoal in the yaw-rotated frame (forward, right, down), / ``scale``.
+
+    ``target``, ``pos`` (N, 3) NED m; ``psi`` (N,) rad; ``scale`` (3,) m.
+    """
+    d = remaining_subgoal(target, pos)
+    c, s = np.cos(psi), np.sin(psi)
+    fwd = c * d[:, 0] + s * d[:, 1]
+    right = -s * d[:, 0] + c * d[:, 1]
+    return np.stack([fwd, right, d[:, 2]], axis=1) / scale
+
+
+def low_level_reward(
+    terms: dict[str, np.ndarray],
+    mode: np.ndarray,
+    subgoal_distance: np.ndarray,
+    subgoal_heading_error: np.ndarray,
+    lambda_subgoal: float,
+    lambda_heading: float,
+) -> np.ndarray:
+    """Per-step low-level reward for each environment (N,).
+
+    ``w_nav (R_goal + R_progress + R_err,subgoal) + w_avoid R_avoid + R_terminal
+    - lambda_subgoal |s + g - s'|``, with ``(w_nav, w_avoid)`` from :data:`MODE_WEIGHTS`;
+    ``R_err,subgoal = -lambda_heading |bearing of the subgoal target|`` (rad).
+    """
+    w = MODE_WEIGHTS[np.asarray(mode, dtype=np.int64)]
+    nav = terms["goal"] + terms["progress"] - lambda_heading * np.abs(subgoal_heading_error)
+    return (
+        w[:, 0] * nav
+        + w[:, 1] * terms["avoid"]
+        + terms["terminal"]
+        - lambda_subgoal * np.asarray(subgoal_distance)
+    )
+
+
+def smdp_gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    next_values: np.ndarray,
+    discounts: np.ndarray,
+    terminal: np.ndarray,
+    chain: np.ndarray,
+    lam: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """GAE over one environment's sequence of (macro) transitions, oldest first (arrays
+    (K,) or, for K steps of N environments in lockstep, (K, N)).
+
+    Transition k earns ``rewards[k]`` (already the discounted sum over its ``tau_k`` steps),
+    starts in a state of value ``values[k]`` and ends in one of value ``next_values[k]``;
+    ``discounts[k] = gamma ** tau_k``.  ``terminal[k]``: the episode ended there (no
+    bootstrap).  ``chain[k]``: transition k+1 continues from where k ended (False at
+    episode ends, truncations and the last transition), so advantages do not leak across.
+
+    ``delta_k = R_k + gamma^tau_k (1 - terminal_k) V'_k - V_k``,
+    ``A_k = delta_k + lam gamma^tau_k chain_k A_{k+1}``.  Returns (advantages, returns).
+    """
+    r = np.asarray(rewards, dtype=np.float64)
+    adv = np.zeros_like(r)
+    a_next = np.zeros(r.shape[1:])
+    for k in range(r.shape[0] - 1, -1, -1):
+        delta = r[k] + discounts[k] * (1.0 - terminal[k]) * next_values[k] - values[k]
+        a_next = delta + lam * discounts[k] * chain[k] * a_next
+        adv[k] = a_next
+    return adv, adv + np.asarray(values, dtype=np.float64)

@@ -1,0 +1,83 @@
+"""``auvctl train METHOD``: train (or resume) a learned method; checkpoints in ``--out``.
+
+Trainers are found by name (lazy "module:function" targets, like the controller
+registry): the HDAO family and ``ppo`` share :mod:`auvctl.hdao.trainer`; ``capf-td3``
+uses stable-baselines3's TD3 in :mod:`auvctl.baselines.capf_td3.train`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from auvctl.errors import UserError
+
+#: method -> "module:function" building its trainer (method, seed, scenarios, steps, out, log)
+TRAINERS: dict[str, str] = {
+    "ppo": "auvctl.hdao.cli:build_trainer",
+    "hdao": "auvctl.hdao.cli:build_trainer",
+    "hdao-co": "auvctl.hdao.cli:build_trainer",
+    "hdao-dcpa": "auvctl.hdao.cli:build_trainer",
+    "hdao-tcpa": "auvctl.hdao.cli:build_trainer",
+    "capf-td3": "auvctl.baselines.capf_td3.train:build_trainer",
+}
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("method", help=f"what to train: {', '.join(TRAINERS)}")
+    sp.add_argument("--scenarios", default="all", help="comma-separated training scenarios, or all")
+    sp.add_argument("--steps", type=int, default=None, help="total environment steps")
+    sp.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    sp.add_argument("--out", default=None, help="folder (default runs/train/METHOD-seedS)")
+    sp.add_argument("--resume", action="store_true", help="continue from --out/checkpoint")
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    from auvctl.training.checkpoint import CheckpointError
+    from auvctl.world.scenarios import SCENARIOS
+
+    if args.method not in TRAINERS:
+        raise UserError(
+            f"cannot train {args.method!r}: trainable methods are {', '.join(TRAINERS)}"
+        )
+    if args.steps is not None and args.steps < 1:
+        raise UserError("--steps must be at least 1")
+    if args.seed < 0:
+        raise UserError("--seed must be non-negative")
+    if args.scenarios == "all":
+        scen = tuple(SCENARIOS)
+    else:
+        scen = tuple(s.strip() for s in args.scenarios.split(",") if s.strip())
+        bad = [s for s in scen if s not in SCENARIOS]
+        if bad or not scen:
+            raise UserError(
+                f"unknown scenario {bad[0] if bad else ''!r}; choose from "
+                f"{', '.join(SCENARIOS)} or all"
+            )
+    out = Path(args.out or f"runs/train/{args.method}-seed{args.seed}")
+    if not args.resume and (out / "checkpoint.json").exists():
+        raise UserError(
+            f"{out} already holds a training run; pass --resume to continue it "
+            "or choose another --out"
+        )
+    module, func = TRAINERS[args.method].split(":")
+    build = getattr(importlib.import_module(module), func)
+    trainer = build(
+        args.method, args.seed, scen, args.steps, out, lambda m: sys.stderr.write(m + "\n")
+    )
+    if args.resume:
+        try:
+            trainer.load()
+        except (CheckpointError, ValueError) as exc:
+            raise UserError(f"--resume: {exc}") from None
+        sys.stderr.write(f"resumed at step {trainer.env_steps}\n")
+    trainer.train()
+    print(
+        f"train: {args.method} reached step {trainer.env_steps} in {trainer.wall:.0f} s; "
+        f"policy in {out}/policy.json, curves in {out}/train.csv and {out}/eval.csv"
+    )
+    return 0
