@@ -51,6 +51,7 @@ class TrainConfig:
     hierarchical: bool = False
     macro_steps: int = 10  # T: high-level period in low-level steps
     subgoal_scale: tuple[float, float, float] = (4.0, 4.0, 2.0)  # m, |g| bound (N, E, D)
+    subgoal_lead: float = 0.0  # m: default subgoal this far along the line of sight
     subgoal_reached: float = 0.5  # m: the macro step ends early within this of the target
     lambda_subgoal: float = 0.02  # 1/m per step: the low level's -|s + g - s'| term
     lambda_subgoal_heading: float = 0.02  # 1/rad per step: heading error to the subgoal
@@ -116,6 +117,7 @@ _HDAO = dataclasses.replace(
     BASE,
     hierarchical=True,
     subgoal_scale=(8.0, 8.0, 3.0),
+    subgoal_lead=8.0,
     subgoal_reached=1.0,
     curiosity=0.01,
 )

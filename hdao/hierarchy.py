@@ -36,6 +36,25 @@ def remaining_subgoal(target: np.ndarray, pos: np.ndarray) -> np.ndarray:
     return np.asarray(target) - np.asarray(pos)
 
 
+def subgoal_target(
+    pos: np.ndarray, goal: np.ndarray, raw: np.ndarray, scale: np.ndarray, lead: float
+) -> np.ndarray:
+    """The subgoal's target position (NED, m) for the high level's raw action (N, 3).
+
+    ``s + lead_step + tanh(raw) * scale``: ``lead_step`` is the step of at most ``lead`` m
+    along the line of sight to the goal, so the high level's action is a bounded offset
+    from "straight for the goal" (``lead = 0``: a pure offset from the position, as HIRO).
+    """
+    pos = np.asarray(pos, dtype=np.float64)
+    los = np.asarray(goal, dtype=np.float64) - pos
+    if lead > 0.0:
+        d = np.linalg.norm(los, axis=1, keepdims=True)
+        step = los * np.minimum(1.0, lead / np.maximum(d, 1e-9))
+    else:
+        step = 0.0 * los
+    return pos + step + np.tanh(raw) * scale
+
+
 def subgoal_context(
     target: np.ndarray, pos: np.ndarray, psi: np.ndarray, scale: np.ndarray
 ) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
-from auvctl.hdao.hierarchy import MODES
+from auvctl.hdao.hierarchy import MODES, subgoal_target
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
 from auvctl.training.inference import NumpyMLP
 
@@ -133,8 +133,15 @@ class HDAOController(PolicyController):
             self._need = True
         if self._need:
             out = self.high(buf[:n])
-            g = np.tanh(out[:3].astype(np.float64)) * self.scale
-            self.target = t = (px + g[0], py + g[1], pz + g[2])
+            pos = np.array([[px, py, pz]])
+            tg = subgoal_target(
+                pos,
+                np.asarray(info["goal"])[None],
+                out[None, :3].astype(np.float64),
+                self.scale,
+                self.config.subgoal_lead,
+            )[0]
+            self.target = t = (float(tg[0]), float(tg[1]), float(tg[2]))
             self.mode = int(np.argmax(out[3:]))
             self._macro = 0
             self._need = False

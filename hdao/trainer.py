@@ -30,6 +30,7 @@ from auvctl.hdao.hierarchy import (
     right_mode,
     smdp_gae,
     subgoal_context,
+    subgoal_target,
 )
 from auvctl.hdao.networks import Critic, GaussianActor, HighLevelActor
 from auvctl.model import AUVModel
@@ -177,9 +178,9 @@ class Trainer:
             axis=1,
         )
 
-    def _subgoal(self, x: np.ndarray, raw_g: np.ndarray) -> np.ndarray:
-        """Target position (NED, m): s + tanh(raw) * scale."""
-        return x[:, :3] + np.tanh(raw_g) * self.scale
+    def _subgoal(self, x: np.ndarray, raw_g: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Target position (NED, m): :func:`~auvctl.hdao.hierarchy.subgoal_target`."""
+        return subgoal_target(x[:, :3], goal, raw_g, self.scale, self.cfg.subgoal_lead)
 
     # ---------------------------------------------------------------- step
     def env_step(
@@ -293,9 +294,10 @@ class Trainer:
                     lp = GaussianActor.log_prob(gm, gls, g) + dist.log_prob(md)
                     vh = self.critic_h(ot)
                 risk = np.concatenate([c.risk_max for c in self.cores])[idx]
+                goals = np.concatenate([c.goal for c in self.cores])
                 right = right_mode(risk, *cfg.mode_risk)
                 md_np = md.numpy()
-                target[idx] = self._subgoal(x_all[idx], g.numpy().astype(np.float64))
+                target[idx] = self._subgoal(x_all[idx], g.numpy().astype(np.float64), goals[idx])
                 mode[idx] = md_np
                 mac["obs"][idx], mac["g"][idx], mac["mode"][idx] = obs[idx], g.numpy(), md_np
                 mac["logp"][idx], mac["v"][idx] = lp.numpy(), vh.numpy()
@@ -540,7 +542,9 @@ class Trainer:
             idx = np.flatnonzero(need)
             with torch.no_grad():
                 gm, _, logits = self.actor_h(torch.from_numpy(obs[idx]))
-            state["target"][idx] = self._subgoal(x[idx], gm.numpy().astype(np.float64))
+            state["target"][idx] = self._subgoal(
+                x[idx], gm.numpy().astype(np.float64), core.goal[idx]
+            )
             state["mode"][idx] = logits.argmax(-1).numpy()
             state["k"][idx] = 0
             need[idx] = False
@@ -644,7 +648,7 @@ class Trainer:
     def load(self, name: str = "checkpoint") -> None:
         tensors, side = load_checkpoint(self.out / name)
         meta = side["meta"]
-        if meta["config"] != json.loads(json.dumps(self.cfg.as_dict())):
+        if _identity(meta["config"]) != _identity(self.cfg.as_dict()):
             raise ValueError(
                 f"{self.out} was trained with another configuration; use another --out"
             )
@@ -752,3 +756,10 @@ class Trainer:
             if self.update % self.cfg.checkpoint_every == 0 or self.step >= total:
                 self.save()
         self.export_policy("policy")
+
+
+def _identity(config: dict[str, Any]) -> dict[str, Any]:
+    """What must match to resume: the configuration as JSON, less the step budget."""
+    d = json.loads(json.dumps(config))
+    d.pop("total_steps", None)
+    return d

@@ -127,6 +127,7 @@ def _small_hdao(**kw):
         curiosity=0.01,
         action_repeat=2,
         macro_steps=4,
+        subgoal_lead=3.0,
     )
     return dataclasses.replace(base, **kw)
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from auvctl.control.base import Controller, MethodUnavailable
 
+
 def make_controller(weights: str | Path | None = None, **_: Any) -> Controller:
     """Registry factory: the shipped (or given) weights, else :class:`MethodUnavailable`."""
     from auvctl.baselines.capf_td3.controller import CAPFTD3Controller

@@ -268,7 +268,7 @@ class TD3Trainer:
     def load(self, name: str = "checkpoint") -> None:
         tensors, side = load_checkpoint(self.out / name)
         meta = side["meta"]
-        if meta["config"] != json.loads(json.dumps(self.cfg.as_dict())):
+        if _identity(meta["config"]) != _identity(self.cfg.as_dict()):
             raise ValueError(
                 f"{self.out} was trained with another configuration; use another --out"
             )
@@ -415,6 +415,13 @@ class _ScaleReward:
                 return obs, rew * scale, done, info
 
         return ScaleReward(venv)
+
+
+def _identity(config: dict[str, Any]) -> dict[str, Any]:
+    """What must match to resume: the configuration as JSON, less the step budget."""
+    d = json.loads(json.dumps(config))
+    d.pop("total_steps", None)
+    return d
 
 
 def _np_state_to_json(st: tuple[Any, ...]) -> dict[str, Any]:
