@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare bench clean
+.PHONY: help setup test test-all lint compare bench weights clean
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
@@ -15,6 +15,7 @@ help:
 	@echo "make test-all  also the slow tests"
 	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
 	@echo "make bench     print performance figures"
+	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
 
 setup: $(STAMP)
 
@@ -42,3 +43,14 @@ bench: setup
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info
+
+# Train every learned method (resuming what is there) and ship the chosen weights to
+# models/.  Hours of CPU; interrupt and rerun at will: every run resumes.
+SEEDS_MAIN ?= 0 1 2
+weights: setup
+	for s in $(SEEDS_MAIN); do \
+	  for m in ppo capf-td3 hdao; do $(VENV)/bin/auvctl train $$m --seed $$s --resume || exit 1; done; \
+	done
+	for m in hdao-co hdao-dcpa hdao-tcpa; do $(VENV)/bin/auvctl train $$m --seed 0 --resume || exit 1; done
+	for m in ppo capf-td3 hdao; do $(VENV)/bin/auvctl ship $$m $(foreach s,$(SEEDS_MAIN),runs/train/$$m-seed$(s)) || exit 1; done
+	for m in hdao-co hdao-dcpa hdao-tcpa; do $(VENV)/bin/auvctl ship $$m runs/train/$$m-seed0 || exit 1; done

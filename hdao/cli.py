@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from auvctl.hdao.config import METHOD_CONFIGS
+from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.trainer import Trainer
 
 
@@ -17,9 +18,15 @@ def build_trainer(
     steps: int | None,
     out: Path,
     log: Callable[[str], None],
+    overrides: dict[str, Any] | None = None,
 ) -> Trainer:
     """The trainer of ``method`` (``ppo``, ``hdao``, ``hdao-co``, ``hdao-dcpa``, ``hdao-tcpa``)."""
-    cfg = dataclasses.replace(METHOD_CONFIGS[method], seed=seed, scenarios=scenarios)
+    base = METHOD_CONFIGS[method].as_dict()
+    unknown = sorted(set(overrides or {}) - set(base))
+    if unknown:
+        raise TypeError(f"unknown training setting {unknown[0]!r}")
+    base.update(overrides or {})
+    cfg = dataclasses.replace(TrainConfig.from_dict(base), seed=seed, scenarios=scenarios)
     if steps is not None:
         cfg = dataclasses.replace(cfg, total_steps=steps)
     return Trainer(cfg, out, log=log)

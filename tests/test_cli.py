@@ -145,11 +145,3 @@ def test_bench_train_json():
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
     assert data["ppo"]["env_steps_per_s"] > 0 and data["ppo"]["decision_us"] > 0
-
-
-def test_train_cli_errors(tmp_path, capsys):
-    from conftest import assert_user_error
-
-    assert_user_error(["train", "nope"], tmp_path, match="trainable methods are")
-    assert_user_error(["train", "hdao", "--scenarios", "deep"], tmp_path, match="unknown scenario")
-    assert_user_error(["train", "capf-td3", "--steps", "0"], tmp_path, match="--steps")

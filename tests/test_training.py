@@ -91,9 +91,14 @@ def test_train_cli_errors(tmp_path):
     assert_user_error(["train", "sac"], tmp_path, match="cannot train 'sac'")
     assert_user_error(["train", "ppo", "--steps", "0"], tmp_path, match="--steps")
     assert_user_error(["train", "ppo", "--scenarios", "deep"], tmp_path, match="unknown scenario")
-    assert_user_error(
-        ["train", "ppo", "--resume", "--out", str(tmp_path / "none")], tmp_path, match="--resume"
-    )
+    assert_user_error(["train", "capf-td3", "--steps", "0"], tmp_path, match="--steps")
+    assert_user_error(["train", "hdao", "--set", "nope=1"], tmp_path, match="unknown training")
+    assert_user_error(["train", "hdao", "--set", "nope"], tmp_path, match="KEY=VALUE")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "checkpoint.json").write_text("{not json")
+    assert_user_error(["train", "ppo", "--resume", "--out", str(bad)], tmp_path, match="--resume")
+    assert_user_error(["train", "ppo", "--out", str(bad)], tmp_path, match="already holds")
 
 
 def test_plot_curves_over_seeds(tmp_path):

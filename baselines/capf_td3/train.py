@@ -86,7 +86,7 @@ class TD3Config:
     reward_scale: float = 0.1
     prefill: int = 5_000  # decisions of C-APF roll-outs in the buffer before learning
     prefill_noise: float = 0.3
-    total_steps: int = 1_500_000
+    total_steps: int = 500_000
     eval_every: int = 10_000  # decisions
     eval_episodes: int = 10
     checkpoint_every: int = 10_000  # decisions
@@ -448,9 +448,15 @@ def build_trainer(
     steps: int | None,
     out: Path,
     log: Callable[[str], None],
+    overrides: dict[str, Any] | None = None,
 ) -> TD3Trainer:
     """``auvctl train capf-td3`` (:mod:`auvctl.commands.train`)."""
-    cfg = dataclasses.replace(TD3Config(), seed=seed, scenarios=scenarios)
+    base = TD3Config().as_dict()
+    unknown = sorted(set(overrides or {}) - set(base))
+    if unknown:
+        raise TypeError(f"unknown training setting {unknown[0]!r}")
+    base.update(overrides or {})
+    cfg = dataclasses.replace(TD3Config.from_dict(base), seed=seed, scenarios=scenarios)
     if steps is not None:
         cfg = dataclasses.replace(cfg, total_steps=steps)
     return TD3Trainer(cfg, out, log=log)

@@ -29,6 +29,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "train a learned method (resumable, safe checkpoints)",
         "auvctl.commands.train:register",
     ),
+    "ship": (
+        "pick one training run by the fixed rule; copy its policy and all curves to models/",
+        "auvctl.commands.ship:register",
+    ),
     "plot": (
         "plot curves DIR...: training curves (Fig. 5 style)",
         "auvctl.hdao.curves:register_plot",

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from auvctl.errors import UserError
 
@@ -32,7 +34,19 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("--steps", type=int, default=None, help="total environment steps")
     sp.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     sp.add_argument("--out", default=None, help="folder (default runs/train/METHOD-seedS)")
-    sp.add_argument("--resume", action="store_true", help="continue from --out/checkpoint")
+    sp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a training setting (VALUE as JSON, e.g. --set action_repeat=1 "
+        '--set \'env={"current": "none"}\'); recorded in config.json',
+    )
+    sp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from --out/checkpoint if there is one (else start)",
+    )
     return run
 
 
@@ -66,10 +80,20 @@ def run(args: argparse.Namespace) -> int:
         )
     module, func = TRAINERS[args.method].split(":")
     build = getattr(importlib.import_module(module), func)
-    trainer = build(
-        args.method, args.seed, scen, args.steps, out, lambda m: sys.stderr.write(m + "\n")
-    )
-    if args.resume:
+    overrides = _parse_sets(args.set)
+    try:
+        trainer = build(
+            args.method,
+            args.seed,
+            scen,
+            args.steps,
+            out,
+            lambda m: sys.stderr.write(m + "\n"),
+            overrides,
+        )
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"--set: {exc}") from None
+    if args.resume and (out / "checkpoint.json").exists():
         try:
             trainer.load()
         except (CheckpointError, ValueError) as exc:
@@ -81,3 +105,16 @@ def run(args: argparse.Namespace) -> int:
         f"policy in {out}/policy.json, curves in {out}/train.csv and {out}/eval.csv"
     )
     return 0
+
+
+def _parse_sets(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.strip()] = value
+    return out
