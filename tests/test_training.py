@@ -115,3 +115,38 @@ def test_plot_curves_over_seeds(tmp_path):
     from conftest import assert_user_error
 
     assert_user_error(["plot", "curves", str(tmp_path)], tmp_path, match="not a training folder")
+
+
+def test_ship_picks_by_the_rule_and_copies_curves(tmp_path):
+    import json
+
+    from auvctl.cli import main
+    from auvctl.hdao.methods import make_ppo
+
+    dirs = []
+    for seed in (0, 1):
+        d = tmp_path / f"ppo-seed{seed}"
+        Trainer(_small(total_steps=512, seed=seed, method="ppo"), d, log=lambda m: None).train()
+        dirs.append(d)
+    # make seed 1 the better one on its train-eval record
+    ev = dirs[1] / "eval.csv"
+    rows = [ln.split(",") for ln in ev.read_text().splitlines()]
+    rows[1][4] = "1.0"  # success_rate of the first evaluation
+    ev.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    models = tmp_path / "models"
+    assert main(["ship", "ppo", *map(str, dirs), "--models", str(models)]) == 0
+    sel = json.loads((models / "ppo" / "selection.json").read_text())
+    assert sel["chosen_seed"] == 1 and len(sel["candidates"]) == 2
+    assert (models / "ppo" / "curves" / "seed0" / "eval.csv").exists()
+    assert (models / "ppo" / "policy.safetensors").read_bytes() == (
+        dirs[1] / "best_policy.safetensors"
+    ).read_bytes()
+    assert make_ppo(weights=models / "ppo" / "policy").name == "ppo"
+    from auvctl.commands.models import summary
+
+    listed = summary(models)
+    assert [r["seed"] for r in listed if r["shipped"]] == [1] and listed[0]["env_steps"] == 512
+    from conftest import assert_user_error
+
+    assert_user_error(["ship", "hdao", str(dirs[0])], tmp_path, match="not 'hdao'")
+    assert_user_error(["ship", "ppo", str(tmp_path / "nothing")], tmp_path, match="training folder")

@@ -33,6 +33,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "pick one training run by the fixed rule; copy its policy and all curves to models/",
         "auvctl.commands.ship:register",
     ),
+    "models": (
+        "list the shipped weights: seeds, training steps and time, selection",
+        "auvctl.commands.models:register",
+    ),
     "plot": (
         "plot curves DIR...: training curves (Fig. 5 style)",
         "auvctl.hdao.curves:register_plot",

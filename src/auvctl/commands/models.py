@@ -1,0 +1,75 @@
+"""``auvctl models``: the shipped weights, how each was chosen and how long it trained."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from auvctl.training.models import models_dir
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("--models", default=None, help="models folder (default: the repository's)")
+    sp.add_argument("--json", action="store_true", help="print JSON")
+    return run
+
+
+def _last_wall(curves: Path) -> tuple[float, int]:
+    rows = (
+        list(csv.DictReader((curves / "train.csv").open()))
+        if (curves / "train.csv").exists()
+        else []
+    )
+    if not rows:
+        return float("nan"), 0
+    return float(rows[-1]["wall_s"]), int(rows[-1]["step"])
+
+
+def summary(folder: Path) -> list[dict[str, Any]]:
+    out = []
+    for sel_path in sorted(folder.glob("*/selection.json")):
+        sel = json.loads(sel_path.read_text())
+        method = sel_path.parent.name
+        for c in sel["candidates"]:
+            wall, steps = _last_wall(sel_path.parent / "curves" / f"seed{c['seed']}")
+            out.append(
+                {
+                    "method": method,
+                    "seed": c["seed"],
+                    "shipped": c["seed"] == sel["chosen_seed"],
+                    "env_steps": steps,
+                    "wall_s": wall,
+                    "best_train_eval_success": c["best_success"],
+                    "best_step": c["best_step"],
+                    "final_train_eval_success": c["final_success"],
+                }
+            )
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    folder = Path(args.models) if args.models else models_dir()
+    rows = summary(folder)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    if not rows:
+        print(f"models: no shipped weights in {folder} (train and `auvctl ship` them)")
+        return 0
+    print(
+        "| method | seed | shipped | env steps | wall (min) | best train-eval success "
+        "(at step) | final train-eval success |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['method']} | {r['seed']} | {'yes' if r['shipped'] else ''} | "
+            f"{r['env_steps']:,} | {r['wall_s'] / 60:.0f} | "
+            f"{100 * r['best_train_eval_success']:.0f} % ({r['best_step']:,}) | "
+            f"{100 * r['final_train_eval_success']:.0f} % |"
+        )
+    return 0
