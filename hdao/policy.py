@@ -16,7 +16,7 @@ import numpy as np
 
 from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
-from auvctl.hdao.hierarchy import MODES, subgoal_target
+from auvctl.hdao.hierarchy import MODES
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
 from auvctl.training.inference import NumpyMLP
 
@@ -107,7 +107,7 @@ class HDAOController(PolicyController):
         self.norm = _FastNormaliser(tensors["rms.mean"], tensors["rms.var"], obs_dim + n_ctx)
         if self.low.in_features != obs_dim + n_ctx or self.high.in_features != obs_dim:
             raise CheckpointError(f"{where}: network sizes do not match the observation")
-        self.scale = np.asarray(cfg.subgoal_scale, np.float64)
+        self.scale = tuple(float(v) for v in cfg.subgoal_scale)
         self.obs_dim = obs_dim
         self.target: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.mode = 0
@@ -133,15 +133,19 @@ class HDAOController(PolicyController):
             self._need = True
         if self._need:
             out = self.high(buf[:n])
-            pos = np.array([[px, py, pz]])
-            tg = subgoal_target(
-                pos,
-                np.asarray(info["goal"])[None],
-                out[None, :3].astype(np.float64),
-                self.scale,
-                self.config.subgoal_lead,
-            )[0]
-            self.target = t = (float(tg[0]), float(tg[1]), float(tg[2]))
+            # hierarchy.subgoal_target for one sample, in scalars (numpy's per-call cost
+            # on 3-vectors is larger than the arithmetic)
+            goal = info["goal"]
+            lx, ly, lz = float(goal[0]) - px, float(goal[1]) - py, float(goal[2]) - pz
+            lead = self.config.subgoal_lead
+            d = math.sqrt(lx * lx + ly * ly + lz * lz)
+            f = min(1.0, lead / max(d, 1e-9)) if lead > 0.0 else 0.0
+            sc = self.scale
+            self.target = t = (
+                px + f * lx + math.tanh(float(out[0])) * sc[0],
+                py + f * ly + math.tanh(float(out[1])) * sc[1],
+                pz + f * lz + math.tanh(float(out[2])) * sc[2],
+            )
             self.mode = int(np.argmax(out[3:]))
             self._macro = 0
             self._need = False

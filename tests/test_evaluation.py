@@ -143,7 +143,8 @@ def test_a_different_config_in_the_same_folder_is_an_error(tmp_path):
     assert res["episodes_run"] == 1 and res["episodes_total"] == 2
 
 
-def test_unavailable_methods_are_reported_and_skipped(tmp_path):
+def test_unavailable_methods_are_reported_and_skipped(tmp_path, monkeypatch):
+    monkeypatch.setenv("AUVCTL_MODELS", str(tmp_path / "no-models"))  # whatever ships
     lines = []
     s = CompareSettings(
         scenarios=["static"],

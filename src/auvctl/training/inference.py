@@ -42,6 +42,7 @@ class NumpyMLP:
         self._wt = [np.ascontiguousarray(np.asarray(w, dtype=self.dtype).T) for w in self.weights]
         self._b = [np.asarray(b, dtype=self.dtype) for b in self.biases]
         self._buf = [np.empty(b.shape[0], dtype=self.dtype) for b in self._b]  # one sample
+        self._zero = [np.zeros(b.shape[0], dtype=self.dtype) for b in self._b]
         for w, b in zip(self._wt, self._b, strict=True):
             if w.shape[1] != b.shape[0]:
                 raise ValueError(f"weight {w.T.shape} and bias {b.shape} do not match")
@@ -60,8 +61,8 @@ class NumpyMLP:
         last = len(self._wt) - 1
         relu = self.activation == "relu"
         for i, (w, b) in enumerate(zip(self._wt, self._b, strict=True)):
-            if single:
-                h = np.matmul(h, w, out=self._buf[i])
+            if single:  # np.dot with out= and array operands: the fewest numpy overheads
+                h = np.dot(h, w, out=self._buf[i])
             else:
                 h = h @ w
             h += b
@@ -69,7 +70,7 @@ class NumpyMLP:
                 if self.output != "identity":
                     h = self._out(h)
             elif relu:
-                np.maximum(h, 0.0, out=h)
+                np.maximum(h, self._zero[i] if single else 0.0, out=h)
             else:
                 h = self._act(h)
         return h.copy() if single else h
