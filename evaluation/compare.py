@@ -109,9 +109,12 @@ def _hash(obj: Any) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def episode_config(spec: MethodSpec, sc: Scenario, base_seed: int) -> dict[str, Any]:
-    """Everything that determines an episode's row (its hash is stored per row)."""
-    return {
+def episode_config(
+    spec: MethodSpec, sc: Scenario, base_seed: int, weights: str | None = None
+) -> dict[str, Any]:
+    """Everything that determines an episode's row (its hash is stored per row);
+    ``weights``: the SHA-256 of a learned method's weights."""
+    d = {
         "method": spec.name,
         "target": spec.target,
         "options": spec.options,
@@ -119,6 +122,9 @@ def episode_config(spec: MethodSpec, sc: Scenario, base_seed: int) -> dict[str, 
         "base_seed": base_seed,
         "auvctl": __version__,
     }
+    if weights is not None:
+        d["weights"] = weights
+    return d
 
 
 def _fmt(v: Any) -> str:
@@ -306,10 +312,13 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
 
     specs: list[MethodSpec] = []
     unavailable: dict[str, str] = {}
+    weights: dict[str, str | None] = {}
     for name in s.methods:
         spec = resolve(name, (s.method_options or {}).get(name))
         try:
-            spec.make().close()
+            ctrl = spec.make()
+            weights[name] = getattr(ctrl, "weights_sha256", None)
+            ctrl.close()
             specs.append(spec)
         except MethodUnavailable as exc:
             unavailable[name] = str(exc)
@@ -370,7 +379,15 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
     tasks = []
     for sc in scen_objs:
         for spec in specs:
-            h = _hash(episode_config(spec, sc, s.seed))
+            h = _hash(episode_config(spec, sc, s.seed, weights.get(spec.name)))
+            if any(
+                r["method"] == spec.name and r["scenario"] == sc.name and r["config_hash"] != h
+                for r in existing
+            ):
+                raise UserError(
+                    f"{out} holds {spec.name} results made with other weights or options; "
+                    "use another --out or delete it"
+                )
             for i in range(s.runs):
                 if (spec.name, sc.name, i) in done_keys:
                     continue

@@ -55,6 +55,7 @@ class PolicyController(Controller):
     def __init__(self, weights: str | Path) -> None:
         tensors, side = load_checkpoint(weights)
         meta = side["meta"]
+        self.weights_sha256 = str(side["tensors_sha256"])  # enters compare's episode hashes
         self.config = TrainConfig.from_dict(meta["config"])
         self.env_overrides = dict(self.config.env)  # the observation it was trained on
         self.meta = meta

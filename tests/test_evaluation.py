@@ -279,3 +279,36 @@ def test_results_from_other_code_never_mix(tmp_path, monkeypatch):
     monkeypatch.setattr(compare, "code_fingerprint", lambda: "0123456789abcdef")
     with pytest.raises(UserError, match="another configuration or code"):
         _compare(tmp_path / "k", runs=1, scenarios=("static",))
+
+
+def test_results_from_other_weights_are_never_mixed(tmp_path, monkeypatch):
+    import dataclasses
+
+    from auvctl.errors import UserError
+    from auvctl.hdao.config import METHOD_CONFIGS
+    from auvctl.hdao.trainer import Trainer
+
+    for seed in (0, 1):
+        cfg = dataclasses.replace(
+            METHOD_CONFIGS["ppo"],
+            scenarios=("static",),
+            envs_per_scenario=1,
+            rollout=64,
+            batch_size=32,
+            epochs=1,
+            eval_every=10**6,
+            eval_episodes=1,
+            seed=seed,
+        )
+        run = tmp_path / f"run{seed}"
+        Trainer(cfg, run, log=lambda m: None).train(total_steps=320)
+        (tmp_path / f"m{seed}" / "ppo").mkdir(parents=True)
+        for ext in ("json", "safetensors"):
+            (tmp_path / f"m{seed}" / "ppo" / f"policy.{ext}").write_bytes(
+                (run / f"policy.{ext}").read_bytes()
+            )
+    monkeypatch.setenv("AUVCTL_MODELS", str(tmp_path / "m0"))
+    _compare(tmp_path / "c", runs=1, scenarios=("static",), methods=("ppo",))
+    monkeypatch.setenv("AUVCTL_MODELS", str(tmp_path / "m1"))
+    with pytest.raises(UserError, match="other weights"):
+        _compare(tmp_path / "c", runs=1, scenarios=("static",), methods=("ppo",))

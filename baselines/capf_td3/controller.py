@@ -25,6 +25,7 @@ class CAPFTD3Controller(Controller):
     def __init__(self, weights: str | Path) -> None:
         tensors, side = load_checkpoint(weights)
         meta = side["meta"]
+        self.weights_sha256 = str(side["tensors_sha256"])  # enters compare's episode hashes
         self.config = TD3Config.from_dict(meta["config"])
         self.env_overrides = dict(self.config.env)
         self.actor = NumpyMLP.from_state_dict(tensors, "actor.mu.", output="tanh")
