@@ -9,6 +9,7 @@ from typing import Any
 
 from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.trainer import Trainer
+from auvctl.training.runlog import with_overrides
 
 
 def build_trainer(
@@ -21,11 +22,7 @@ def build_trainer(
     overrides: dict[str, Any] | None = None,
 ) -> Trainer:
     """The trainer of ``method`` (``ppo``, ``hdao``, ``hdao-co``, ``hdao-dcpa``, ``hdao-tcpa``)."""
-    base = METHOD_CONFIGS[method].as_dict()
-    unknown = sorted(set(overrides or {}) - set(base))
-    if unknown:
-        raise TypeError(f"unknown training setting {unknown[0]!r}")
-    base.update(overrides or {})
+    base = with_overrides(METHOD_CONFIGS[method].as_dict(), overrides)
     cfg = dataclasses.replace(TrainConfig.from_dict(base), seed=seed, scenarios=scenarios)
     if steps is not None:
         cfg = dataclasses.replace(cfg, total_steps=steps)

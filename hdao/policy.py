@@ -18,7 +18,7 @@ from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import MODES
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
-from auvctl.training.inference import NumpyMLP
+from auvctl.training.inference import NumpyMLP, ObservationNormaliser
 
 
 def _head_mlp(tensors: dict[str, np.ndarray], prefix: str, heads: list[str]) -> NumpyMLP:
@@ -27,23 +27,6 @@ def _head_mlp(tensors: dict[str, np.ndarray], prefix: str, heads: list[str]) -> 
     w = np.concatenate([tensors[f"{h}.weight"] for h in heads])
     b = np.concatenate([tensors[f"{h}.bias"] for h in heads])
     return NumpyMLP([*body.weights, w], [*body.biases, b])
-
-
-class _FastNormaliser:
-    """``clip((obs - mean) / sqrt(var + 1e-8), -10, 10)`` in float32, preallocated."""
-
-    def __init__(self, mean: np.ndarray, var: np.ndarray, size: int) -> None:
-        self.mean = np.asarray(mean, np.float32)
-        self.inv = (1.0 / np.sqrt(np.asarray(var, np.float64) + 1e-8)).astype(np.float32)
-        self.buf = np.zeros(size, np.float32)  # room for appended context features
-        self.n = self.mean.shape[0]
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        v = self.buf[: self.n]
-        np.subtract(obs, self.mean, out=v)
-        np.multiply(v, self.inv, out=v)
-        np.clip(v, -10.0, 10.0, out=v)
-        return self.buf
 
 
 class PolicyController(Controller):
@@ -66,7 +49,7 @@ class PolicyController(Controller):
     def _load(self, tensors: dict[str, np.ndarray], obs_dim: int, where: str) -> None:
         # body layers, ReLU, then the mean head: one MLP, one call per decision
         self.net = _head_mlp(tensors, "actor.", ["actor.mean"])
-        self.norm = _FastNormaliser(tensors["rms.mean"], tensors["rms.var"], obs_dim)
+        self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"])
         if self.net.in_features != obs_dim:
             raise CheckpointError(
                 f"{where}: network input {self.net.in_features} does not "
@@ -105,7 +88,7 @@ class HDAOController(PolicyController):
         n_ctx = 3 + len(MODES)
         self.low = _head_mlp(tensors, "actor.", ["actor.mean"])
         self.high = _head_mlp(tensors, "actor_h.gauss.", ["actor_h.gauss.mean", "actor_h.mode"])
-        self.norm = _FastNormaliser(tensors["rms.mean"], tensors["rms.var"], obs_dim + n_ctx)
+        self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"], extra=n_ctx)
         if self.low.in_features != obs_dim + n_ctx or self.high.in_features != obs_dim:
             raise CheckpointError(f"{where}: network sizes do not match the observation")
         self.scale = tuple(float(v) for v in cfg.subgoal_scale)

@@ -11,7 +11,6 @@ Episode seeds come from ``episode_seed("train", seed, scenario, k)`` and evaluat
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 from collections.abc import Callable
@@ -41,6 +40,7 @@ from auvctl.training.checkpoint import (
     save_checkpoint,
     unflatten_state,
 )
+from auvctl.training.runlog import EVAL_COLUMNS, append_row, resume_identity
 
 #: low-level context of HDAO: remaining subgoal (3) and one-hot mode (3)
 CONTEXT_DIM = 3 + len(MODES)
@@ -57,16 +57,6 @@ TRAIN_COLUMNS = (
     "entropy",
     "approx_kl",
     "steps_per_s",
-)
-EVAL_COLUMNS = (
-    "update",
-    "step",
-    "wall_s",
-    "scenario",
-    "success_rate",
-    "collision_rate",
-    "mean_return",
-    "episodes",
 )
 
 
@@ -367,7 +357,8 @@ class Trainer:
                 for j, core in enumerate(self.cores):
                     if done[j * e : (j + 1) * e].any():
                         core.refresh()
-            x_all = np.concatenate([c.sim.x for c in self.cores])
+            if hier:  # vehicle states for the subgoal bookkeeping
+                x_all = np.concatenate([c.sim.x for c in self.cores])
             raw = self._raw_obs()
             self.step += n * cfg.action_repeat
         self.rms.update(raw)
@@ -648,7 +639,7 @@ class Trainer:
     def load(self, name: str = "checkpoint") -> None:
         tensors, side = load_checkpoint(self.out / name)
         meta = side["meta"]
-        if _identity(meta["config"]) != _identity(self.cfg.as_dict()):
+        if resume_identity(meta["config"]) != resume_identity(self.cfg.as_dict()):
             raise ValueError(
                 f"{self.out} was trained with another configuration; use another --out"
             )
@@ -693,15 +684,6 @@ class Trainer:
         return save_checkpoint(self.out / name, tensors, meta)
 
     # ----------------------------------------------------------------- run
-    def _append(self, name: str, columns: tuple[str, ...], row: dict[str, Any]) -> None:
-        path = self.out / name
-        new = not path.exists()
-        with path.open("a", newline="") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            if new:
-                w.writerow(columns)
-            w.writerow([row[c] for c in columns])
-
     def train(self, total_steps: int | None = None) -> None:
         """Train until ``total_steps`` environment steps (default: the configuration's)."""
         total = total_steps or self.cfg.total_steps
@@ -715,8 +697,8 @@ class Trainer:
             dt = time.perf_counter() - t0
             self.wall += dt
             fin = batch["finished"]
-            self._append(
-                "train.csv",
+            append_row(
+                self.out / "train.csv",
                 TRAIN_COLUMNS,
                 {
                     "update": self.update,
@@ -735,8 +717,8 @@ class Trainer:
             if self.update % self.cfg.eval_every == 0 or self.step >= total:
                 rows = self.evaluate()
                 for r in rows:
-                    self._append(
-                        "eval.csv",
+                    append_row(
+                        self.out / "eval.csv",
                         EVAL_COLUMNS,
                         {
                             "update": self.update,
@@ -756,10 +738,3 @@ class Trainer:
             if self.update % self.cfg.checkpoint_every == 0 or self.step >= total:
                 self.save()
         self.export_policy("policy")
-
-
-def _identity(config: dict[str, Any]) -> dict[str, Any]:
-    """What must match to resume: the configuration as JSON, less the step budget."""
-    d = json.loads(json.dumps(config))
-    d.pop("total_steps", None)
-    return d

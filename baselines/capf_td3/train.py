@@ -16,7 +16,6 @@ the periodic deterministic evaluation ``"train-eval"``: never ``compare``'s seed
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import time
@@ -37,17 +36,13 @@ from auvctl.training.checkpoint import (
     save_checkpoint,
     unflatten_state,
 )
-
-EVAL_COLUMNS = (
-    "update",
-    "step",
-    "wall_s",
-    "scenario",
-    "success_rate",
-    "collision_rate",
-    "mean_return",
-    "episodes",
+from auvctl.training.runlog import (
+    EVAL_COLUMNS,
+    append_row,
+    resume_identity,
+    with_overrides,
 )
+
 TRAIN_COLUMNS = (
     "update",
     "step",
@@ -268,7 +263,7 @@ class TD3Trainer:
     def load(self, name: str = "checkpoint") -> None:
         tensors, side = load_checkpoint(self.out / name)
         meta = side["meta"]
-        if _identity(meta["config"]) != _identity(self.cfg.as_dict()):
+        if resume_identity(meta["config"]) != resume_identity(self.cfg.as_dict()):
             raise ValueError(
                 f"{self.out} was trained with another configuration; use another --out"
             )
@@ -312,15 +307,6 @@ class TD3Trainer:
         return save_checkpoint(self.out / name, tensors, meta)
 
     # ----------------------------------------------------------------- run
-    def _append(self, name: str, columns: tuple[str, ...], row: dict[str, Any]) -> None:
-        path = self.out / name
-        new = not path.exists()
-        with path.open("a", newline="") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            if new:
-                w.writerow(columns)
-            w.writerow([row[c] for c in columns])
-
     def train(self, total_steps: int | None = None) -> None:
         """Train until ``total_steps`` environment steps (default: the configuration's)."""
         from stable_baselines3.common.callbacks import BaseCallback
@@ -367,8 +353,8 @@ class TD3Trainer:
         fin, self.finished = self.finished, []
         logger = self.model.logger.name_to_value
         update = self.decisions // self.cfg.eval_every
-        self._append(
-            "train.csv",
+        append_row(
+            self.out / "train.csv",
             TRAIN_COLUMNS,
             {
                 "update": update,
@@ -384,8 +370,8 @@ class TD3Trainer:
         )
         rows = self.evaluate()
         for r in rows:
-            self._append(
-                "eval.csv",
+            append_row(
+                self.out / "eval.csv",
                 EVAL_COLUMNS,
                 {"update": update, "step": self.env_steps, "wall_s": round(self.wall, 3), **r},
             )
@@ -417,13 +403,6 @@ class _ScaleReward:
         return ScaleReward(venv)
 
 
-def _identity(config: dict[str, Any]) -> dict[str, Any]:
-    """What must match to resume: the configuration as JSON, less the step budget."""
-    d = json.loads(json.dumps(config))
-    d.pop("total_steps", None)
-    return d
-
-
 def _np_state_to_json(st: tuple[Any, ...]) -> dict[str, Any]:
     return {
         "name": st[0],
@@ -451,11 +430,7 @@ def build_trainer(
     overrides: dict[str, Any] | None = None,
 ) -> TD3Trainer:
     """``auvctl train capf-td3`` (:mod:`auvctl.commands.train`)."""
-    base = TD3Config().as_dict()
-    unknown = sorted(set(overrides or {}) - set(base))
-    if unknown:
-        raise TypeError(f"unknown training setting {unknown[0]!r}")
-    base.update(overrides or {})
+    base = with_overrides(TD3Config().as_dict(), overrides)
     cfg = dataclasses.replace(TD3Config.from_dict(base), seed=seed, scenarios=scenarios)
     if steps is not None:
         cfg = dataclasses.replace(cfg, total_steps=steps)

@@ -2,8 +2,8 @@
 
 A learned controller's decision is a few small matrix products; torch's per-call overhead
 (50-70 us eager, 170-330 us through SB3's ``predict``, measured here) dwarfs them.  The
-weights are read from a safe checkpoint (:mod:`auvctl.training.checkpoint`) into float64
-numpy arrays and evaluated directly: 10-20 us per decision.
+weights are read from a safe checkpoint (:mod:`auvctl.training.checkpoint`) into float32
+numpy arrays and evaluated directly (`auvctl bench train` prints the decision times).
 """
 
 from __future__ import annotations
@@ -101,18 +101,31 @@ class NumpyMLP:
         )
 
 
-@dataclass
 class ObservationNormaliser:
-    """``clip((obs - mean) / sqrt(var + eps), -clip, clip)`` with frozen statistics."""
+    """``clip((obs - mean) / sqrt(var + eps), -clip, clip)`` with frozen statistics, in
+    float32 into a preallocated buffer (the per-decision hot path).
 
-    mean: np.ndarray
-    var: np.ndarray
-    clip: float = 10.0
-    eps: float = 1e-8
+    ``extra``: room left after the observation for features the caller appends (HDAO's
+    subgoal and mode); the call returns the whole buffer, reused on the next call.
+    """
+
+    def __init__(
+        self,
+        mean: np.ndarray,
+        var: np.ndarray,
+        clip: float = 10.0,
+        eps: float = 1e-8,
+        extra: int = 0,
+    ) -> None:
+        self.mean = np.asarray(mean, np.float32)
+        self.inv = (1.0 / np.sqrt(np.asarray(var, np.float64) + eps)).astype(np.float32)
+        self.clip = float(clip)
+        self.n = int(self.mean.shape[0])
+        self.buf = np.zeros(self.n + extra, np.float32)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip(
-            (np.asarray(obs, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.eps),
-            -self.clip,
-            self.clip,
-        )
+        v = self.buf[: self.n]
+        np.subtract(obs, self.mean, out=v, casting="unsafe")
+        np.multiply(v, self.inv, out=v)
+        np.clip(v, -self.clip, self.clip, out=v)
+        return self.buf
