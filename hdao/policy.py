@@ -17,8 +17,16 @@ import numpy as np
 from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import MODES
+from auvctl.kernels import njit
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
-from auvctl.training.inference import NumpyMLP, ObservationNormaliser
+from auvctl.training.inference import (
+    NumpyMLP,
+    ObservationNormaliser,
+    clipped_action,
+    dense_chain,
+    normalise_into,
+    policy_decision,
+)
 
 
 def _head_mlp(tensors: dict[str, np.ndarray], prefix: str, heads: list[str]) -> NumpyMLP:
@@ -27,6 +35,47 @@ def _head_mlp(tensors: dict[str, np.ndarray], prefix: str, heads: list[str]) -> 
     w = np.concatenate([tensors[f"{h}.weight"] for h in heads])
     b = np.concatenate([tensors[f"{h}.bias"] for h in heads])
     return NumpyMLP([*body.weights, w], [*body.biases, b])
+
+
+@njit(cache=True)
+def hdao_decision(  # type: ignore[no-untyped-def]
+    obs, x, goal, mean, inv, clip, buf, low, high, par, st, out
+):
+    """One HDAO decision in one compiled call (the scalar form of ``HDAOController``'s
+    Python path): ``low``/``high`` = (weights, biases, buffers) of the two networks;
+    ``par`` = [scale (3, m), lead (m), reached (m), macro_steps]; ``st`` (updated in place)
+    = [target (3, NED m), mode, decisions since the high level acted, need (0/1)]."""
+    n = mean.shape[0]
+    normalise_into(obs, mean, inv, clip, buf)
+    px, py, pz, psi = x[0], x[1], x[2], x[5]
+    if st[5] == 0.0:
+        dx, dy, dz = st[0] - px, st[1] - py, st[2] - pz
+        if st[4] >= par[5] or math.sqrt(dx * dx + dy * dy + dz * dz) < par[4]:
+            st[5] = 1.0
+    if st[5] != 0.0:
+        y = dense_chain(buf, high[0], high[1], high[2])  # reads buf[:n] only
+        lx, ly, lz = goal[0] - px, goal[1] - py, goal[2] - pz
+        d = math.sqrt(lx * lx + ly * ly + lz * lz)
+        f = min(1.0, par[3] / max(d, 1e-9)) if par[3] > 0.0 else 0.0
+        st[0] = px + f * lx + math.tanh(np.float64(y[0])) * par[0]
+        st[1] = py + f * ly + math.tanh(np.float64(y[1])) * par[1]
+        st[2] = pz + f * lz + math.tanh(np.float64(y[2])) * par[2]
+        best = 3
+        for j in range(4, y.shape[0]):  # argmax: the first of equal maxima
+            if y[j] > y[best]:
+                best = j
+        st[3] = best - 3
+        st[4] = 0.0
+        st[5] = 0.0
+    dx, dy, dz = st[0] - px, st[1] - py, st[2] - pz
+    c, s = math.cos(psi), math.sin(psi)
+    buf[n] = (c * dx + s * dy) / par[0]
+    buf[n + 1] = (-s * dx + c * dy) / par[1]
+    buf[n + 2] = dz / par[2]
+    for j in range(buf.shape[0] - n - 3):
+        buf[n + 3 + j] = 1.0 if j == int(st[3]) else 0.0
+    st[4] += 1.0
+    return clipped_action(dense_chain(buf, low[0], low[1], low[2]), out)
 
 
 class PolicyController(Controller):
@@ -61,6 +110,11 @@ class PolicyController(Controller):
 
     def decide(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """One decision (no action hold), clipped to [-1, 1]."""
+        if self.net._kernel:
+            n, net = self.norm, self.net
+            return policy_decision(
+                obs, n.mean, n.inv, n.clip32, n.buf, net._wt_t, net._b_t, net._buf_t, np.empty(3)
+            )
         a = self.net(self.norm(obs)).astype(np.float64)
         np.maximum(a, -1.0, out=a)
         np.minimum(a, 1.0, out=a)
@@ -98,6 +152,20 @@ class HDAOController(PolicyController):
         self._macro = 0
         self._need = True
         self._onehot = np.eye(len(MODES), dtype=np.float32)
+        cfg_par = [*self.scale, cfg.subgoal_lead, cfg.subgoal_reached, cfg.macro_steps]
+        self._par = np.array(cfg_par, dtype=np.float64)
+        self._nets = tuple((m._wt_t, m._b_t, m._buf_t) for m in (self.low, self.high))
+
+    def _decide_compiled(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        st = np.array([*self.target, self.mode, self._macro, float(self._need)])
+        n = self.norm
+        a = hdao_decision(
+            obs, info["auv_state"], info["goal"], n.mean, n.inv, n.clip32, n.buf,
+            self._nets[0], self._nets[1], self._par, st, np.empty(3),
+        )  # fmt: skip
+        self.target = (float(st[0]), float(st[1]), float(st[2]))
+        self.mode, self._macro, self._need = int(st[3]), int(st[4]), bool(st[5])
+        return a
 
     def reset(self, seed: int, world: dict[str, Any]) -> None:
         super().reset(seed, world)
@@ -105,6 +173,8 @@ class HDAOController(PolicyController):
         self._need = True
 
     def decide(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self.low._kernel and self.high._kernel:
+            return self._decide_compiled(obs, info)
         x = info["auv_state"]
         px, py, pz, psi = float(x[0]), float(x[1]), float(x[2]), float(x[5])
         buf = self.norm(obs)

@@ -92,3 +92,39 @@ def test_apf_reaches_goals_without_collisions(scenario):
                 break
         outcomes.append(info["outcome"])
     assert "collision" not in outcomes and outcomes.count("success") >= 3
+
+
+def test_compiled_autopilot_equals_the_numpy_reference():
+    a, b = Autopilot(), Autopilot()
+    rng = np.random.default_rng(4)
+    for k in range(200):
+        x = rng.normal(size=12) * 0.5
+        x[2], x[6] = 20.0 + rng.normal(), 1.5 + x[6]
+        vc = None if k % 3 == 0 else rng.normal(size=3) * 0.3
+        args = (x, rng.uniform(-3, 3), rng.uniform(-0.3, 0.3), rng.uniform(1, 2), 0.1, vc)
+        assert np.array_equal(a.command(*args), b.command_reference(*args))
+        assert (a.z_ref, a.z_int, a.psi_int) == (b.z_ref, b.z_int, b.psi_int)
+    a.reset()
+    assert a.z_ref is None and a.z_int == 0.0
+
+
+def test_compiled_field_matches_potential_direction():
+    from auvctl.baselines.apf.controller import field_direction, field_params, ground_velocity
+
+    cfg = APFConfig()
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        x = rng.normal(size=12) * 0.5
+        x[:3] = rng.uniform(0, 40, 3)
+        m = int(rng.integers(0, 6))
+        pos, vel, rad = rng.uniform(0, 40, (m, 3)), rng.normal(size=(m, 3)), rng.uniform(1, 4, m)
+        goal = rng.uniform(0, 60, 3)
+        clear = np.linalg.norm(pos - x[:3], axis=1) - rad - 0.8
+        seen = clear <= 20.0
+        ref = potential_direction(
+            x[:3], ground_velocity(x), goal, pos[seen], vel[seen], clear[seen], (2.0, 50.0), cfg
+        )
+        got = field_direction(
+            x, goal, pos, vel, rad, 20.0, 0.8, 2.0, 50.0, field_params(cfg), np.empty(3)
+        )
+        assert np.allclose(got, ref, atol=1e-12)

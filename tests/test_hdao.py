@@ -169,10 +169,16 @@ def test_hdao_controller_reproduces_the_trainer(tmp_path):
     core.refresh()
     state = tr.new_policy_state(core.n)
     ctrl.reset(0, {})
+    plain = HDAOController(tmp_path / "p" / "policy")  # the numpy path of the same decision
+    plain.low._kernel = plain.high._kernel = False
+    plain.reset(0, {})
     for _ in range(30):
         a = tr.act_deterministic(core, state)
-        b = ctrl.decide(core.observe()[0], core.world_state(0))
+        obs, world = core.observe()[0], core.world_state(0)
+        b = ctrl.decide(obs, world)
         assert np.allclose(np.clip(a[0], -1, 1), b, atol=1e-5)
+        assert np.allclose(plain.decide(obs, world), b, atol=1e-5)
+        assert (plain.mode, plain._macro) == (ctrl.mode, ctrl._macro)
         core.step(a)
         tr.after_step(core, state)
 

@@ -33,6 +33,17 @@ def test_numpy_mlp_matches_torch():
     assert np.allclose(mlp(x[0]), ref[0], atol=1e-5)
 
 
+@pytest.mark.parametrize("output", ["identity", "tanh"])
+def test_compiled_single_sample_path_matches_numpy(output):
+    state = {k: v.detach().numpy() for k, v in _torch_mlp().state_dict().items()}
+    mlp = NumpyMLP.from_state_dict(state, "", activation="relu", output=output)
+    x = np.random.default_rng(3).normal(size=(20, 74)) * 3
+    batch = mlp(x)  # numpy path
+    single = np.array([mlp(row) for row in x])  # the compiled kernel where numba is present
+    assert np.allclose(single, batch, atol=1e-5)
+    assert not np.array_equal(single[0], single[1])
+
+
 def test_numpy_mlp_rejects_inconsistent_layers():
     with pytest.raises(ValueError, match="do not match"):
         NumpyMLP([np.zeros((4, 3))], [np.zeros(5)])

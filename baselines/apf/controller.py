@@ -6,6 +6,10 @@ velocity prediction over a short look-ahead) with a tangential part that steers 
 instead of stopping in front of it; the workspace's top and bottom repel too.  The
 direction gives a heading, a flight-path angle (limited) and a speed, tracked by the LQR
 autopilots of :mod:`auvctl.control.autopilot`.
+
+:func:`field_direction` is the compiled form used at run time (sensing, ground velocity
+and the field in one numba call, ~1 us); :func:`potential_direction` is the numpy form it
+is tested against.
 """
 
 from __future__ import annotations
@@ -17,7 +21,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auvctl.control.autopilot import Autopilot
-from auvctl.control.base import Controller, input_to_action
+from auvctl.control.base import Controller
+from auvctl.kernels import HAVE_NUMBA, njit
 from auvctl.model.remus100 import rotation_matrix
 
 
@@ -81,6 +86,111 @@ def potential_direction(
     return force / n if n > 1e-9 else to_goal / max(dist, 1e-6)
 
 
+def field_params(cfg: APFConfig) -> np.ndarray:
+    """The parameter vector of :func:`field_direction`."""
+    return np.array([cfg.influence, cfg.k_rep, cfg.k_tan, cfg.look_ahead, cfg.wall_influence])
+
+
+@njit(cache=True)
+def field_direction(  # type: ignore[no-untyped-def]
+    x, goal, ob_pos, ob_vel, ob_rad, sense, auv_r, z_top, z_bottom, par, out
+):
+    """:func:`potential_direction` for state ``x`` (12,) in one call: the obstacles whose
+    surface clearance is within ``sense`` (m) repel; ``par`` from :func:`field_params`."""
+    influence, k_rep, k_tan, look, wall = par[0], par[1], par[2], par[3], par[4]
+    px, py, pz = x[0], x[1], x[2]
+    # ground velocity R_b^n [u, v, w]
+    cphi, sphi = math.cos(x[3]), math.sin(x[3])
+    cth, sth = math.cos(x[4]), math.sin(x[4])
+    cps, sps = math.cos(x[5]), math.sin(x[5])
+    u, v, w = x[6], x[7], x[8]
+    vx = cps * cth * u + (-sps * cphi + cps * sth * sphi) * v + (sps * sphi + cps * cphi * sth) * w
+    vy = sps * cth * u + (cps * cphi + sphi * sth * sps) * v + (-cps * sphi + sth * sps * cphi) * w
+    vz = -sth * u + cth * sphi * v + cth * cphi * w
+    gx, gy, gz = goal[0] - px, goal[1] - py, goal[2] - pz
+    dist = math.sqrt(gx * gx + gy * gy + gz * gz)
+    fx, fy, fz = gx / max(dist, 1e-6), gy / max(dist, 1e-6), gz / max(dist, 1e-6)
+    for k in range(ob_rad.shape[0]):
+        rx, ry, rz = ob_pos[k, 0] - px, ob_pos[k, 1] - py, ob_pos[k, 2] - pz
+        d_now = math.sqrt(rx * rx + ry * ry + rz * rz)
+        c = d_now - ob_rad[k] - auv_r
+        if c > sense:  # not detected
+            continue
+        wx, wy, wz = ob_vel[k, 0] - vx, ob_vel[k, 1] - vy, ob_vel[k, 2] - vz
+        v2 = wx * wx + wy * wy + wz * wz
+        tau = 0.0
+        if v2 >= 1e-9:
+            tau = min(max(-(rx * wx + ry * wy + rz * wz) / v2, 0.0), look)
+        qx, qy, qz = rx + wx * tau, ry + wy * tau, rz + wz * tau
+        dq = math.sqrt(qx * qx + qy * qy + qz * qz)
+        gap = min(c, c + dq - d_now)
+        if gap >= influence:
+            continue
+        gap = max(gap, 0.05)
+        inv = 1.0 / max(dq, 1e-6)
+        ax, ay, az = -qx * inv, -qy * inv, -qz * inv
+        mag = k_rep * (1.0 / gap - 1.0 / influence)
+        fa = fx * ax + fy * ay + fz * az
+        tx, ty, tz = fx - ax * fa, fy - ay * fa, fz - az * fa
+        tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if tn < 1e-6:  # head-on: pick a side (horizontal, starboard)
+            tx, ty, tz = -ay, ax, 0.0
+            tn = math.sqrt(tx * tx + ty * ty)
+            if tn == 0.0:
+                tn = 1.0
+        fx += mag * (ax + k_tan * tx / tn)
+        fy += mag * (ay + k_tan * ty / tn)
+        fz += mag * (az + k_tan * tz / tn)
+    if pz - z_top < wall:
+        fz += 2.0 * (wall - (pz - z_top)) / wall
+    if z_bottom - pz < wall:
+        fz -= 2.0 * (wall - (z_bottom - pz)) / wall
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if n > 1e-9:
+        out[0], out[1], out[2] = fx / n, fy / n, fz / n
+    else:
+        m = max(dist, 1e-6)
+        out[0], out[1], out[2] = gx / m, gy / m, gz / m
+    return out
+
+
+def sensed_direction(
+    x: np.ndarray,
+    info: dict[str, Any],
+    sense: float,
+    auv_r: float,
+    z_bounds: tuple[float, float],
+    cfg: APFConfig,
+    par: np.ndarray | None = None,
+) -> np.ndarray:
+    """The field's unit direction (NED) for the world state ``info`` and AUV state ``x``,
+    from the obstacles the sensor detects (surface clearance <= ``sense`` m)."""
+    ob = info["obstacles"]
+    if HAVE_NUMBA:
+        return field_direction(
+            np.asarray(x, dtype=np.float64), np.asarray(info["goal"], dtype=np.float64),
+            np.asarray(ob["pos"], dtype=np.float64).reshape(-1, 3),
+            np.asarray(ob["vel"], dtype=np.float64).reshape(-1, 3),
+            np.asarray(ob["radius"], dtype=np.float64), float(sense), float(auv_r),
+            float(z_bounds[0]), float(z_bounds[1]),
+            field_params(cfg) if par is None else par, np.empty(3),
+        )  # fmt: skip
+    pos = x[:3]
+    d = np.linalg.norm(ob["pos"] - pos, axis=1) if len(ob["radius"]) else np.zeros(0)
+    clear = d - ob["radius"] - auv_r
+    seen = clear <= sense
+    return potential_direction(
+        pos,
+        ground_velocity(x),
+        info["goal"],
+        ob["pos"][seen],
+        ob["vel"][seen],
+        clear[seen],
+        z_bounds,
+        cfg,
+    )
+
+
 class APFController(Controller):
     """``apf``: potential-field guidance + LQR autopilots, acting on the world state."""
 
@@ -89,6 +199,7 @@ class APFController(Controller):
 
     def __init__(self, config: APFConfig | None = None) -> None:
         self.cfg = config or APFConfig()
+        self._par = field_params(self.cfg)
         self.autopilot = Autopilot()
         self.dt = 0.1
         self.sense = 20.0
@@ -106,20 +217,8 @@ class APFController(Controller):
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         x = info["auv_state"]
         pos = x[:3]
-        ob = info["obstacles"]
-        d = np.linalg.norm(ob["pos"] - pos, axis=1) if len(ob["radius"]) else np.zeros(0)
-        clear = d - ob["radius"] - self.auv_r
-        seen = clear <= self.sense  # only what the sensor detects
-        vel = ground_velocity(x)
-        direction = potential_direction(
-            pos,
-            vel,
-            info["goal"],
-            ob["pos"][seen],
-            ob["vel"][seen],
-            clear[seen],
-            self.z_bounds,
-            self.cfg,
+        direction = sensed_direction(
+            x, info, self.sense, self.auv_r, self.z_bounds, self.cfg, self._par
         )
         psi_d = math.atan2(direction[1], direction[0])
         gamma_d = float(
@@ -132,8 +231,7 @@ class APFController(Controller):
         dist = float(np.linalg.norm(info["goal"] - pos))
         speed = self.cfg.cruise_speed * min(1.0, dist / self.cfg.slow_radius)
         speed = max(speed, self.cfg.min_speed)
-        u = self.autopilot.command(x, psi_d, gamma_d, speed, self.dt, info.get("current"))
-        return input_to_action(u, self.autopilot.u_min, self.autopilot.u_max)
+        return self.autopilot.action(x, psi_d, gamma_d, speed, self.dt, info.get("current"))
 
 
 def ground_velocity(x: np.ndarray) -> np.ndarray:

@@ -13,9 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from auvctl.baselines.apf.controller import APFConfig, ground_velocity, potential_direction
+from auvctl.baselines.apf.controller import APFConfig, field_params, sensed_direction
 
 
 @dataclass(frozen=True)
@@ -32,6 +30,7 @@ class CAPFGuidance:
 
     def __init__(self, config: CAPFConfig | None = None) -> None:
         self.cfg = config or CAPFConfig()
+        self._par = field_params(self.cfg.apf)
         self.psi: float | None = None
 
     def reset(self) -> None:
@@ -47,26 +46,13 @@ class CAPFGuidance:
     ) -> tuple[float, float]:
         """(psi_cmd, gamma_cmd) in rad for the world state ``info``."""
         x = info["auv_state"]
-        pos = x[:3]
-        ob = info["obstacles"]
-        d = np.linalg.norm(ob["pos"] - pos, axis=1) if len(ob["radius"]) else np.zeros(0)
-        clear = d - ob["radius"] - auv_r
-        seen = clear <= sense
-        direction = potential_direction(
-            pos,
-            ground_velocity(x),
-            info["goal"],
-            ob["pos"][seen],
-            ob["vel"][seen],
-            clear[seen],
-            z_bounds,
-            self.cfg.apf,
-        )
+        direction = sensed_direction(x, info, sense, auv_r, z_bounds, self.cfg.apf, self._par)
         psi_field = math.atan2(direction[1], direction[0])
         if self.psi is None:
             self.psi = float(x[5])
         err = (psi_field - self.psi + math.pi) % (2 * math.pi) - math.pi
         step = self.cfg.turn_rate_max * dt
-        self.psi = self.psi + float(np.clip(err, -step, step))
-        gamma = math.asin(float(np.clip(-direction[2], -1.0, 1.0)))
-        return self.psi, float(np.clip(gamma, -self.cfg.gamma_max, self.cfg.gamma_max))
+        self.psi = self.psi + min(max(err, -step), step)
+        gamma = math.asin(min(max(-float(direction[2]), -1.0), 1.0))
+        g_max = self.cfg.gamma_max
+        return self.psi, min(max(gamma, -g_max), g_max)

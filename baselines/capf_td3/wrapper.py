@@ -25,7 +25,6 @@ import numpy as np
 
 from auvctl.baselines.capf_td3.guidance import CAPFConfig, CAPFGuidance
 from auvctl.control.autopilot import Autopilot
-from auvctl.control.base import input_to_action
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.world.scenarios import Scenario
 
@@ -79,23 +78,28 @@ class CorrectionLayer:
         self.autopilot.reset()
 
     def augment(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        """Advance the C-APF by one decision period and append its command to ``obs``."""
+        """Advance the C-APF by one decision period and append its command to ``obs``
+        (a new float32 array)."""
         period = self.dt * self.cfg.decision_steps
         self.cmd = self.guidance.command(info, period, self.sense, self.auv_r, self.z_bounds)
         e = self.cmd[0] - float(info["auv_state"][5])
-        extra = np.array([math.sin(e), math.cos(e), self.cmd[1] / self.cfg.capf.gamma_max])
-        return np.r_[obs, extra].astype(np.float32)
+        n = len(obs)
+        out = np.empty(n + self.N_EXTRA, np.float32)
+        out[:n] = obs
+        out[n] = math.sin(e)
+        out[n + 1] = math.cos(e)
+        out[n + 2] = self.cmd[1] / self.cfg.capf.gamma_max
+        return out
 
     def env_action(self, action: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The environment's normalised action for a TD3 correction ``action``."""
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        psi = self.cmd[0] + a[0] * self.cfg.psi_offset
-        gamma = self.cmd[1] + a[1] * self.cfg.gamma_offset
-        speed = self.cfg.cruise_speed + a[2] * self.cfg.speed_range
-        u = self.autopilot.command(
+        a0, a1, a2 = (min(max(float(v), -1.0), 1.0) for v in action[:3])
+        psi = self.cmd[0] + a0 * self.cfg.psi_offset
+        gamma = self.cmd[1] + a1 * self.cfg.gamma_offset
+        speed = self.cfg.cruise_speed + a2 * self.cfg.speed_range
+        return self.autopilot.action(
             info["auv_state"], psi, gamma, speed, self.dt, info.get("current")
         )
-        return input_to_action(u, self.autopilot.u_min, self.autopilot.u_max)
 
 
 class CAPFTD3Env(gym.Wrapper):

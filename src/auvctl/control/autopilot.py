@@ -10,6 +10,10 @@ Jacobian at cruise; nothing is tuned by hand except the weights below.
   where ``z_ref`` moves at the commanded depth rate (so a flight-path command becomes a
   moving depth reference, and the integral removes the 7 N buoyancy offset).
 * Speed: trim thrust for the commanded speed plus a proportional term.
+
+``Autopilot.command`` runs as one numba kernel (:func:`autopilot_step`, ~1 us, against
+~80 us for the same arithmetic on numpy's 3-vectors); ``command_reference`` is the numpy
+form it is tested against.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from auvctl.control.base import input_to_action
+from auvctl.kernels import HAVE_NUMBA, njit
 from auvctl.model import AUVModel, initial_state
 from auvctl.model.remus100 import rotation_matrix
 
@@ -49,6 +55,66 @@ def _body(x: np.ndarray, v: np.ndarray) -> np.ndarray:
     return rotation_matrix(x[3], x[4], x[5]).T @ np.asarray(v, dtype=float)
 
 
+@njit(cache=True)
+def autopilot_step(  # type: ignore[no-untyped-def]
+    x, psi_d, gamma_d, speed_d, dt, vc, k_lat, k_lon, par, st, u_min, u_max, out
+):
+    """One step of :meth:`Autopilot.command` in scalars.
+
+    ``par`` = [speed_gain, depth_error_max, X_uu]; ``st`` (updated in place) = [z_ref
+    (NaN: not set), z_int, psi_int]; ``vc`` the current (NED m/s; zeros for none); ``out``
+    receives [thrust N, rudder rad, stern rad]."""
+    if math.isnan(st[0]):
+        st[0] = x[2]
+    cphi, sphi = math.cos(x[3]), math.sin(x[3])
+    cth, sth = math.cos(x[4]), math.sin(x[4])
+    cps, sps = math.cos(x[5]), math.sin(x[5])
+    # R_b^n (ZYX) transposed times vc: the current in the body frame
+    cu = cps * cth * vc[0] + sps * cth * vc[1] - sth * vc[2]
+    cv = (
+        (-sps * cphi + cps * sth * sphi) * vc[0]
+        + (cps * cphi + sphi * sth * sps) * vc[1]
+        + cth * sphi * vc[2]
+    )
+    cw = (
+        (sps * sphi + cps * cphi * sth) * vc[0]
+        + (-cps * sphi + sth * sps * cphi) * vc[1]
+        + cth * cphi * vc[2]
+    )
+    ur, vr, wr = x[6] - cu, x[7] - cv, x[8] - cw
+    speed = max(ur, 0.3)
+    st[0] += -speed * math.sin(gamma_d) * dt
+    ez = min(max(x[2] - st[0], -par[1]), par[1])
+    st[0] = x[2] - ez
+    st[1] = min(max(st[1] + ez * dt, -20.0), 20.0)
+    e_psi = (x[5] - psi_d + math.pi) % (2.0 * math.pi) - math.pi
+    if abs(e_psi) < math.radians(20.0):
+        st[2] = min(max(st[2] + e_psi * dt, -5.0), 5.0)
+    rudder = -(
+        k_lat[0] * vr + k_lat[1] * x[9] + k_lat[2] * x[11] + k_lat[3] * x[3]
+        + k_lat[4] * e_psi + k_lat[5] * st[2]
+    )  # fmt: skip
+    stern = -(k_lon[0] * wr + k_lon[1] * x[10] + k_lon[2] * x[4] + k_lon[3] * ez + k_lon[4] * st[1])
+    thrust = -par[2] * speed_d * abs(speed_d) + par[0] * (speed_d - ur)
+    out[0] = min(max(thrust, u_min[0]), u_max[0])
+    out[1] = min(max(rudder, u_min[1]), u_max[1])
+    out[2] = min(max(stern, u_min[2]), u_max[2])
+    return out
+
+
+@njit(cache=True)
+def autopilot_action(  # type: ignore[no-untyped-def]
+    x, psi_d, gamma_d, speed_d, dt, vc, k_lat, k_lon, par, st, u_min, u_max, out
+):
+    """:func:`autopilot_step`, then the inputs as the environment's normalised action in
+    [-1, 1] (``auvctl.control.base.input_to_action``)."""
+    autopilot_step(x, psi_d, gamma_d, speed_d, dt, vc, k_lat, k_lon, par, st, u_min, u_max, out)
+    for i in range(3):
+        a = 2.0 * (out[i] - u_min[i]) / (u_max[i] - u_min[i]) - 1.0
+        out[i] = min(max(a, -1.0), 1.0)
+    return out
+
+
 class Autopilot:
     """Tracks heading psi_d (rad), flight-path angle gamma_d (rad, positive climbs) and
     speed (m/s); ``command`` returns actuator inputs [thrust N, rudder rad, stern rad]."""
@@ -60,6 +126,11 @@ class Autopilot:
         self.w = weights or AutopilotWeights()
         self.k_lat, self.k_lon = self.design(self.model, self.w)
         self.u_min, self.u_max = self.model.u_min, self.model.u_max
+        self._par = np.array(
+            [self.w.speed_gain, self.w.depth_error_max, float(self.model.params["X_uu"])]
+        )
+        self._zero = np.zeros(3)
+        self._st = np.array([np.nan, 0.0, 0.0])
         self.reset()
 
     @staticmethod
@@ -103,6 +174,70 @@ class Autopilot:
         """Actuator inputs for state ``x`` (12,) tracking heading ``psi_d``, flight-path angle
         ``gamma_d`` and speed through the water ``speed_d``; ``v_c`` is the current (NED m/s).
         The loops feed back velocities relative to the water."""
+        if not HAVE_NUMBA:
+            return self.command_reference(x, psi_d, gamma_d, speed_d, dt, v_c)
+        vc = self._zero if v_c is None else np.asarray(v_c, dtype=np.float64)
+        return autopilot_step(
+            np.asarray(x, dtype=np.float64), float(psi_d), float(gamma_d), float(speed_d),
+            float(dt), vc, self.k_lat, self.k_lon, self._par, self._st, self.u_min,
+            self.u_max, np.empty(3),
+        )  # fmt: skip
+
+    def action(
+        self,
+        x: np.ndarray,
+        psi_d: float,
+        gamma_d: float,
+        speed_d: float,
+        dt: float,
+        v_c: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """:meth:`command` as the environment's normalised action in [-1, 1]."""
+        if not HAVE_NUMBA:
+            u = self.command_reference(x, psi_d, gamma_d, speed_d, dt, v_c)
+            return input_to_action(u, self.u_min, self.u_max)
+        vc = self._zero if v_c is None else np.asarray(v_c, dtype=np.float64)
+        return autopilot_action(
+            np.asarray(x, dtype=np.float64), float(psi_d), float(gamma_d), float(speed_d),
+            float(dt), vc, self.k_lat, self.k_lon, self._par, self._st, self.u_min,
+            self.u_max, np.empty(3),
+        )  # fmt: skip
+
+    # the loop states live in one array the kernel updates: [z_ref (NaN: unset), z_int, psi_int]
+    @property
+    def z_ref(self) -> float | None:
+        return None if math.isnan(self._st[0]) else float(self._st[0])
+
+    @z_ref.setter
+    def z_ref(self, value: float | None) -> None:
+        self._st[0] = np.nan if value is None else value
+
+    @property
+    def z_int(self) -> float:
+        return float(self._st[1])
+
+    @z_int.setter
+    def z_int(self, value: float) -> None:
+        self._st[1] = value
+
+    @property
+    def psi_int(self) -> float:
+        return float(self._st[2])
+
+    @psi_int.setter
+    def psi_int(self, value: float) -> None:
+        self._st[2] = value
+
+    def command_reference(
+        self,
+        x: np.ndarray,
+        psi_d: float,
+        gamma_d: float,
+        speed_d: float,
+        dt: float,
+        v_c: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The numpy form of :meth:`command` (same arguments, same state updates)."""
         if self.z_ref is None:
             self.z_ref = float(x[2])
         nu_r = x[6:9] - _body(x, v_c) if v_c is not None else x[6:9]

@@ -48,5 +48,8 @@ class Controller(ABC):
 
 def input_to_action(u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.ndarray:
     """Actuator commands [thrust N, rudder rad, stern rad] -> normalised action in [-1, 1]."""
-    a = 2.0 * (np.asarray(u, dtype=float) - u_min) / (u_max - u_min) - 1.0
-    return np.clip(a, -1.0, 1.0)
+    out = np.empty(3)
+    for i in range(3):  # scalars: numpy's per-call cost on 3-vectors exceeds the arithmetic
+        a = 2.0 * (float(u[i]) - float(u_min[i])) / (float(u_max[i]) - float(u_min[i])) - 1.0
+        out[i] = min(max(a, -1.0), 1.0)
+    return out

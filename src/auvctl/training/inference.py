@@ -4,6 +4,11 @@ A learned controller's decision is a few small matrix products; torch's per-call
 (50-70 us eager, 170-330 us through SB3's ``predict``, measured here) dwarfs them.  The
 weights are read from a safe checkpoint (:mod:`auvctl.training.checkpoint`) into float32
 numpy arrays and evaluated directly (`auvctl bench train` prints the decision times).
+
+One sample at a time (the per-decision hot path) runs through :func:`dense_chain`, a
+numba kernel: numpy's ~1 us overhead per call, three calls per layer, cost more than the
+arithmetic.  The kernel accumulates ``y += x_i W_i`` row by row in a fixed order (no
+reassociation), so its results do not depend on the CPU's vector width.
 """
 
 from __future__ import annotations
@@ -13,11 +18,60 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvctl.kernels import HAVE_NUMBA, njit
+
 ACTIVATIONS = {
     "relu": lambda x: np.maximum(x, 0.0),
     "tanh": np.tanh,
     "identity": lambda x: x,
 }
+
+
+@njit(cache=True)
+def dense_chain(x, ws, bs, hs):  # type: ignore[no-untyped-def]
+    """ReLU MLP on one input: ``hs[k] = W_k^T act(hs[k-1]) + b_k`` (``ws[k]`` of shape
+    (in, out), float32); ReLU between layers, none after the last; returns ``hs[-1]``.
+
+    Row-wise accumulation (``h += x_i * W[i]``) vectorises over the outputs without
+    reordering any sum, and skips the inputs that ReLU zeroed."""
+    h = x
+    n = len(ws)
+    for k in range(n):
+        w = ws[k]
+        out = hs[k]
+        out[:] = bs[k]
+        for i in range(w.shape[0]):
+            xi = h[i]
+            if k > 0 and xi <= 0.0:  # ReLU of the previous layer
+                continue
+            row = w[i]
+            for j in range(w.shape[1]):
+                out[j] += xi * row[j]
+        h = out
+    return h
+
+
+@njit(cache=True)
+def normalise_into(obs, mean, inv, clip, buf):  # type: ignore[no-untyped-def]
+    """``buf[:n] = clip((obs - mean) * inv, -clip, clip)`` in float32 (n = len(mean))."""
+    for i in range(mean.shape[0]):
+        v = np.float32(obs[i] - mean[i]) * inv[i]  # numpy's order: subtract, cast, scale
+        buf[i] = min(max(v, -clip), clip)
+
+
+@njit(cache=True)
+def clipped_action(y, out):  # type: ignore[no-untyped-def]
+    """``out = clip(y, -1, 1)`` as float64 (the environment's normalised action)."""
+    for j in range(out.shape[0]):
+        out[j] = min(max(np.float64(y[j]), -1.0), 1.0)
+    return out
+
+
+@njit(cache=True)
+def policy_decision(obs, mean, inv, clip, buf, ws, bs, hs, out):  # type: ignore[no-untyped-def]
+    """A flat policy's deterministic action: normalise, the MLP, clip to [-1, 1]."""
+    normalise_into(obs, mean, inv, clip, buf)
+    return clipped_action(dense_chain(buf, ws, bs, hs), out)
 
 
 @dataclass
@@ -48,6 +102,10 @@ class NumpyMLP:
                 raise ValueError(f"weight {w.T.shape} and bias {b.shape} do not match")
         self._act = ACTIVATIONS[self.activation]
         self._out = ACTIVATIONS[self.output]
+        # the compiled single-sample path: ReLU networks (every policy trained here)
+        self._kernel = HAVE_NUMBA and self.activation == "relu" and self.dtype == np.float32
+        self._x = np.empty(self._wt[0].shape[0], dtype=self.dtype)
+        self._wt_t, self._b_t, self._buf_t = tuple(self._wt), tuple(self._b), tuple(self._buf)
 
     @property
     def in_features(self) -> int:
@@ -56,6 +114,10 @@ class NumpyMLP:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Outputs for one input (n_in,) or a batch (B, n_in); a single input reuses
         preallocated buffers (the per-decision hot path)."""
+        if self._kernel and np.ndim(x) == 1:
+            self._x[:] = x
+            h = dense_chain(self._x, self._wt_t, self._b_t, self._buf_t)
+            return (self._out(h) if self.output != "identity" else h).copy()
         h = np.asarray(x, dtype=self.dtype)
         single = h.ndim == 1
         last = len(self._wt) - 1
@@ -122,8 +184,12 @@ class ObservationNormaliser:
         self.clip = float(clip)
         self.n = int(self.mean.shape[0])
         self.buf = np.zeros(self.n + extra, np.float32)
+        self.clip32 = np.float32(self.clip)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if HAVE_NUMBA:
+            normalise_into(obs, self.mean, self.inv, self.clip32, self.buf)
+            return self.buf
         v = self.buf[: self.n]
         np.subtract(obs, self.mean, out=v, casting="unsafe")
         np.multiply(v, self.inv, out=v)
