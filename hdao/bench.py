@@ -119,6 +119,6 @@ def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any],
     res["capf-td3"] = r
     lines.append(
         f"  capf-td3: {r['env_steps_per_s']:,.0f} env-steps/s with updates; one decision "
-        f"{r["decision_us"]:.1f} us (actor + C-APF + autopilots; goal <= 50 us)"
+        f"{r['decision_us']:.1f} us (actor + C-APF + autopilots; goal <= 50 us)"
     )
     return res, "\n".join(lines)

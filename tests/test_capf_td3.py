@@ -107,3 +107,35 @@ def test_td3_resume_refuses_another_configuration(tmp_path):
     other = TD3Trainer(_tiny_td3(total_steps=300, batch_size=16), tmp_path / "r")
     with pytest.raises(ValueError, match="another configuration"):
         other.load()
+
+
+def test_a_short_td3_training_improves_on_a_trivial_task(tmp_path):
+    """No obstacles, and the C-APF's cruise speed set too low (0.6 m/s) to reach a goal
+    20-25 m away in the 30 s allowed: TD3's speed correction (+0.9 m/s at most) must learn
+    to speed up.  (With the default wrapper the untrained actor already follows the C-APF
+    to the goal, so there is nothing to improve on a trivial task.)"""
+    from auvctl.baselines.capf_td3.train import TD3Trainer
+    from auvctl.baselines.capf_td3.wrapper import WrapperConfig
+
+    cfg = _tiny_td3(
+        hidden=(64, 64),
+        buffer_size=20_000,
+        batch_size=64,
+        prefill=200,
+        eval_every=10**9,
+        checkpoint_every=10**9,
+        eval_episodes=8,
+        total_steps=30_000,
+        env={
+            "obstacles": {"count": (0, 0)},
+            "start_goal_distance": (20.0, 25.0),
+            "time_limit": 30.0,
+        },
+        wrapper=WrapperConfig(cruise_speed=0.6, speed_range=0.9),
+    )
+    tr = TD3Trainer(cfg, tmp_path / "t", log=lambda m: None)
+    before = tr.evaluate()[0]
+    tr.train()
+    after = tr.evaluate()[0]
+    assert after["mean_return"] > before["mean_return"] + 20.0, (before, after)
+    assert after["success_rate"] > before["success_rate"], (before, after)
