@@ -44,16 +44,33 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         help="runs per method and scenario whose trajectories are saved (default 3)",
     )
     sp.add_argument("--no-progress", action="store_true", help="no progress output")
+    sp.add_argument(
+        "--expect",
+        metavar="CSV",
+        help="at the end, say whether --out's episodes.csv reproduces CSV byte for byte "
+        "(make compare: results/episodes.csv)",
+    )
+    sp.add_argument(
+        "--condition",
+        default="nominal",
+        help="held-out world changes applied to every scenario: nominal (default), "
+        "strong-current, more-obstacles, cmems-scs (docs/evaluation.md)",
+    )
     return run_compare_cli
 
 
 def run_compare_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.compare import CompareSettings, parse_list, run_compare
+    from auvctl.evaluation.conditions import CONDITIONS, condition_overrides
     from auvctl.evaluation.registry import available_methods
     from auvctl.world.scenarios import SCENARIOS
 
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
+    if args.condition not in CONDITIONS:
+        raise UserError(
+            f"unknown --condition {args.condition!r}; choose from {', '.join(CONDITIONS)}"
+        )
     s = CompareSettings(
         scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
         methods=parse_list(args.methods, available_methods(), "methods"),
@@ -65,6 +82,8 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         resume=args.resume,
         trajectory_runs=args.trajectories,
         progress=not args.no_progress,
+        scenario_overrides=condition_overrides(args.condition) or None,
+        condition=args.condition,
     )
     res = run_compare(s, log=lambda m: sys.stderr.write(m + "\n"))
     if not res["episodes_total"]:
@@ -74,11 +93,20 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         f"{s.out}/episodes.csv, {res['wall_s']:.1f} s with {res['workers']} workers; "
         f"report in {s.out}/report.md"
     )
+    if args.expect:
+        from auvctl.evaluation.compare import compare_episode_files
+
+        print(compare_episode_files(s.out / "episodes.csv", Path(args.expect)))
     return 0
 
 
 def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("folder", help="a folder written by auvctl compare")
+    sp.add_argument(
+        "--readme",
+        metavar="FILE",
+        help="also copy reproduction.md between FILE's reproduction markers (README.md)",
+    )
     return run_report_cli
 
 
@@ -88,6 +116,16 @@ def run_report_cli(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
-    write_report(folder)
+    res = write_report(folder)
     print(f"report: regenerated tables and figures in {folder}")
+    if args.readme:
+        from auvctl.evaluation.reproduction import update_readme
+
+        path = Path(args.readme)
+        try:
+            text = path.read_text()
+            path.write_text(update_readme(text, res["reproduction"]))
+        except (OSError, ValueError) as exc:
+            raise UserError(f"--readme {path}: {exc}") from None
+        print(f"report: reproduction tables and claims copied into {path}")
     return 0

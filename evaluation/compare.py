@@ -75,6 +75,7 @@ class CompareSettings:
     progress: bool = True
     method_options: dict[str, dict[str, Any]] | None = None
     scenario_overrides: dict[str, Any] | None = None  # e.g. held-out conditions
+    condition: str = "nominal"  # the name of those overrides (run.json, report)
 
 
 def parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
@@ -338,6 +339,7 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         "auvctl_version": __version__,
         "code_fingerprint": code,
         "base_seed": s.seed,
+        "condition": s.condition,
         "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
     }
     meta_path = out / "run.json"
@@ -461,3 +463,26 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         "workers": workers,
         "unavailable": unavailable,
     }
+
+
+def compare_episode_files(got: Path, expected: Path) -> str:
+    """One line: does ``got`` reproduce ``expected`` byte for byte, and if not, where not."""
+    if not expected.exists():
+        return f"reproduction: {expected} does not exist; nothing to compare with"
+    a, b = got.read_bytes(), expected.read_bytes()
+    if a == b:
+        return f"reproduction: {got} reproduces {expected} byte for byte"
+    ra = _read_rows(got, EPISODE_COLUMNS)
+    rb = _read_rows(expected, EPISODE_COLUMNS)
+    key = ("method", "scenario", "run")
+    ia = {tuple(r[k] for k in key): r for r in ra}
+    ib = {tuple(r[k] for k in key): r for r in rb}
+    common = sorted(set(ia) & set(ib))
+    differ = [k for k in common if ia[k] != ib[k]]
+    outcome = [k for k in differ if ia[k]["outcome"] != ib[k]["outcome"]]
+    first = f"; first: {' '.join(map(str, differ[0]))}" if differ else ""
+    return (
+        f"reproduction: {got} differs from {expected}: {len(differ)} of {len(common)} common "
+        f"episodes differ ({len(outcome)} in outcome), {len(set(ia) - set(ib))} only in "
+        f"{got}, {len(set(ib) - set(ia))} only in {expected}{first}"
+    )

@@ -22,6 +22,8 @@ import numpy as np
 
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
+from auvctl.evaluation.heldout import heldout_folders, heldout_markdown
+from auvctl.evaluation.reproduction import reproduction_markdown
 from auvctl.evaluation.stats import (
     bootstrap_mean_ci,
     mcnemar_exact,
@@ -209,7 +211,7 @@ def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]])
                 [
                     "nan"
                     if isinstance(r[c], float) and math.isnan(r[c])
-                    else (repr(r[c]) if isinstance(r[c], float) else r[c])
+                    else (repr(float(r[c])) if isinstance(r[c], float) else r[c])
                     for c in columns
                 ]
             )
@@ -412,7 +414,7 @@ def write_report(folder: Path) -> dict[str, Any]:
     md.append(f"- command: `{meta.get('command', 'unknown')}`")
     md.append(
         f"- auvctl {meta.get('auvctl_version', '?')}, commit `{meta.get('git_commit', '?')}`, "
-        f"base seed {meta.get('base_seed', '?')}"
+        f"base seed {meta.get('base_seed', '?')}, condition {meta.get('condition', 'nominal')}"
     )
     md.append(f"- methods run: {', '.join(all_methods)}")
     for m, why in (meta.get("unavailable") or {}).items():
@@ -485,11 +487,19 @@ def write_report(folder: Path) -> dict[str, Any]:
         "## Files",
         "",
         "`episodes.csv` (one row per episode), `summary.csv`, `paired.csv`, "
-        "`timing.csv`, `table4.tex`, `table5.tex`, `table6.tex`, `table_all.tex`, "
+        "`timing.csv`, `reproduction.md` (the paper's tables beside ours, its claims tested), "
+        "`table4.tex`, `table5.tex`, `table6.tex`, `table_all.tex`, "
         "`fig4_radar.png/.pdf`"
         + (", `fig6_trajectories.png/.pdf`" if has_traj else "")
         + ", `trajectories/`. Regenerate with `auvctl report DIR`.",
         "",
     ]
     (folder / "report.md").write_text("\n".join(md))
-    return {"summary": summary, "paired": paired}
+    repro = reproduction_markdown(summary, rows, meta)
+    held = heldout_folders(folder)
+    if held:
+        for f in held.values():
+            write_report(f)
+        repro += "\n" + heldout_markdown(held, load_episodes)
+    (folder / "reproduction.md").write_text("# The paper's Tables 4-6 on our model\n\n" + repro)
+    return {"summary": summary, "paired": paired, "reproduction": repro}

@@ -47,6 +47,7 @@ class TrainConfig:
     seed: int = 0
     torch_threads: int = 1
     env: dict[str, Any] = field(default_factory=dict)  # environment keywords (risk, ...)
+    lambda_fin_rate: float = 0.0  # per rad of fin movement, low level / flat (docs/training.md)
     # --- HDAO (unused when hierarchical is False)
     hierarchical: bool = False
     macro_steps: int = 10  # T: high-level period in low-level steps

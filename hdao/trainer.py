@@ -189,9 +189,12 @@ class Trainer:
         Returns the summed reward and reward terms, terminated, truncated, and the state,
         observation and outcome at the step where each slot's episode ended (or the last
         one).  Slots whose episode ended keep being stepped but nothing of theirs counts.
+        ``self.fin_change`` receives each slot's summed fin movement |d rudder| + |d stern|
+        (rad, applied angles) over the held steps.
         """
         n = sum(c.n for c in cores)
         r_sum = np.zeros(n)
+        fin = np.zeros(n)
         term = np.zeros(n, bool)
         trunc = np.zeros(n, bool)
         x_after = np.zeros((n, 12))
@@ -206,8 +209,10 @@ class Trainer:
                 live = ~(term[sl] | trunc[sl])
                 if not live.any():
                     continue
+                fins = core.sim.u[:, 1:3].copy()
                 r, te, tr = core.step(a[sl])
                 r_sum[sl] += np.where(live, r, 0.0)
+                fin[sl] += np.where(live, np.abs(core.sim.u[:, 1:3] - fins).sum(axis=1), 0.0)
                 for k, val in core.terms.items():
                     terms[k][sl] += np.where(live, val, 0.0)
                 term[sl] |= te & live
@@ -217,6 +222,7 @@ class Trainer:
                 outcome[sl][live] = core.outcome[live]
             if (term | trunc).all():
                 break
+        self.fin_change = fin
         return r_sum, term, trunc, x_after, obs_after, terms, outcome
 
     # ------------------------------------------------------------ rollout
@@ -319,6 +325,8 @@ class Trainer:
             else:
                 r_low = r_env
                 bonus = h_low
+            if cfg.lambda_fin_rate > 0.0:  # smooth fins: - lambda |d rudder| + |d stern|
+                r_low = r_low - cfg.lambda_fin_rate * self.fin_change
             if lam > 0.0:  # curiosity: R_aug = (1 - lambda) R + lambda R_bonus
                 r_low = (1.0 - lam) * r_low + lam * bonus
             macro_end = np.zeros(n, bool)

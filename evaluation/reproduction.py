@@ -1,0 +1,267 @@
+"""The paper's Tables 4-6 beside ours, and the paper's claims tested on our episodes.
+
+Written by ``auvctl report DIR`` into ``DIR/reproduction.md``; ``auvctl report DIR
+--readme README.md`` also copies it between the README's reproduction markers, so the
+README's table is always the one the code produced from the committed ``episodes.csv``.
+
+Every claim is decided by a paired test on the same episodes (common random numbers):
+exact McNemar on success, Wilcoxon signed-rank on the episodes both methods completed,
+two-sided, at ``ALPHA``.  A claim that needs several comparisons holds only if every one
+does; a claim about a method that was not run is "not tested".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auvctl.evaluation import paper
+from auvctl.evaluation.stats import mcnemar_exact, wilcoxon_p
+
+ALPHA = 0.05
+START = "<!-- reproduction:start (written by `auvctl report results --readme README.md`) -->"
+END = "<!-- reproduction:end -->"
+SCENARIO_ORDER = ("static", "low-speed", "high-speed")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A claim's outcome: ``holds`` (True/False, None = not tested) and the evidence."""
+
+    holds: bool | None
+    evidence: str
+
+    @property
+    def word(self) -> str:
+        return {True: "holds", False: "does not hold", None: "not tested"}[self.holds]
+
+
+class Episodes:
+    """Paired access to episode rows: success and metric vectors over common runs."""
+
+    def __init__(self, rows: list[dict[str, Any]]) -> None:
+        self.by = {(r["method"], r["scenario"], int(r["run"])): r for r in rows}
+        self.methods = set(r["method"] for r in rows)
+        self.scenarios = [s for s in SCENARIO_ORDER if any(r["scenario"] == s for r in rows)]
+
+    def runs(self, a: str, b: str, scen: str) -> list[int]:
+        ra = {k[2] for k in self.by if k[0] == a and k[1] == scen}
+        rb = {k[2] for k in self.by if k[0] == b and k[1] == scen}
+        return sorted(ra & rb)
+
+    def success(self, m: str, scen: str, runs: list[int]) -> np.ndarray:
+        return np.array([bool(self.by[(m, scen, i)]["success"]) for i in runs])
+
+    def metric(self, m: str, scen: str, runs: list[int], key: str) -> np.ndarray:
+        return np.array([float(self.by[(m, scen, i)][key]) for i in runs])
+
+    def rate(self, m: str, scen: str) -> float:
+        rows = [r for k, r in self.by.items() if k[0] == m and k[1] == scen]
+        return 100.0 * sum(bool(r["success"]) for r in rows) / max(len(rows), 1)
+
+
+def _p(p: float) -> str:
+    return "nan" if math.isnan(p) else f"{p:.2g}"
+
+
+def _better_success(ep: Episodes, a: str, b: str, scenarios: list[str]) -> tuple[bool, str]:
+    """Is ``a``'s success rate higher than ``b``'s over the pooled paired episodes?"""
+    sa, sb = [], []
+    for s in scenarios:
+        runs = ep.runs(a, b, s)
+        sa.append(ep.success(a, s, runs))
+        sb.append(ep.success(b, s, runs))
+    xa, xb = np.concatenate(sa), np.concatenate(sb)
+    p = mcnemar_exact(xa, xb)
+    ok = bool(xa.mean() > xb.mean() and p < ALPHA)
+    txt = (
+        f"{paper.LABELS.get(a, a)} {100 * xa.mean():.0f} % vs {paper.LABELS.get(b, b)} "
+        f"{100 * xb.mean():.0f} % over {len(xa)} paired episodes, McNemar p = {_p(p)}"
+    )
+    return ok, txt
+
+
+def _smaller_metric(ep: Episodes, a: str, b: str, scen: str, key: str) -> tuple[bool, str]:
+    """Is ``a``'s ``key`` smaller than ``b``'s on the episodes both completed?"""
+    runs = ep.runs(a, b, scen)
+    both = ep.success(a, scen, runs) & ep.success(b, scen, runs)
+    xa = ep.metric(a, scen, runs, key)[both]
+    xb = ep.metric(b, scen, runs, key)[both]
+    if xa.size < 2:
+        return False, f"{scen} vs {paper.LABELS.get(b, b)}: {xa.size} common successes"
+    p = wilcoxon_p(xa, xb)
+    d = float(np.mean(xb - xa))
+    ok = bool(d > 0 and p < ALPHA)
+    return ok, f"{scen} vs {paper.LABELS.get(b, b)}: {d:+.1f} (n = {xa.size}, p = {_p(p)})"
+
+
+def _need(ep: Episodes, *methods: str) -> str | None:
+    missing = [m for m in methods if m not in ep.methods]
+    return f"not run: {', '.join(missing)}" if missing else None
+
+
+def _all_of(checks: list[tuple[bool, str]], what: str) -> Verdict:
+    ok = [c[0] for c in checks]
+    lines = "; ".join(c[1] for c in checks)
+    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} {what}: {lines}")
+
+
+def claim_hdao_always_avoids(ep: Episodes) -> Verdict:
+    if (miss := _need(ep, "hdao")) is not None:
+        return Verdict(None, miss)
+    rates = {s: ep.rate("hdao", s) for s in ep.scenarios}
+    txt = ", ".join(f"{s} {v:.0f} %" for s, v in rates.items())
+    return Verdict(all(v == 100.0 for v in rates.values()), f"HDAO: {txt}")
+
+
+def claim_only_hdao_at_high_speed(ep: Episodes) -> Verdict:
+    others = [m for m in ("rmpc", "capf-td3") if m in ep.methods]
+    if (miss := _need(ep, "hdao")) is not None or "high-speed" not in ep.scenarios:
+        return Verdict(None, miss or "high-speed not run")
+    checks = [_better_success(ep, "hdao", m, ["high-speed"]) for m in others]
+    full = ep.rate("hdao", "high-speed") == 100.0
+    v = _all_of(checks, "comparisons significant")
+    rate = f"HDAO {ep.rate('hdao', 'high-speed'):.0f} % at high speed"
+    return Verdict(bool(v.holds and full), f"{rate}; {v.evidence}")
+
+
+def _metric_claim(ep: Episodes, others: tuple[str, ...], key: str) -> Verdict:
+    if (miss := _need(ep, "hdao")) is not None:
+        return Verdict(None, miss)
+    present = [m for m in others if m in ep.methods]
+    if not present:
+        return Verdict(None, f"not run: {', '.join(others)}")
+    checks = [_smaller_metric(ep, "hdao", m, s, key) for s in ep.scenarios for m in present]
+    return _all_of(checks, "paired comparisons significant (mean difference other - HDAO)")
+
+
+def claim_smallest_rudder(ep: Episodes) -> Verdict:
+    return _metric_claim(
+        ep, ("rmpc", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa"), "rud_tv_deg"
+    )
+
+
+def claim_fastest(ep: Episodes) -> Verdict:
+    return _metric_claim(ep, ("rmpc", "capf-td3"), "time_s")
+
+
+def _beats(other: str) -> Callable[[Episodes], Verdict]:
+    def check(ep: Episodes) -> Verdict:
+        if (miss := _need(ep, "hdao", other)) is not None:
+            return Verdict(None, miss)
+        ok, txt = _better_success(ep, "hdao", other, ep.scenarios)
+        return Verdict(ok, txt)
+
+    return check
+
+
+#: (claim, where the paper makes it, test)
+CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict]], ...] = (
+    ("HDAO avoids (100 %) in all three scenarios", "Tables 4-6", claim_hdao_always_avoids),
+    (
+        "Only HDAO reaches 100 % at high speed (RMPC 91 %, C-APF-TD3 86 %)",
+        "Table 4",
+        claim_only_hdao_at_high_speed,
+    ),
+    ("HDAO has the smallest rudder variation", "Tables 4-6", claim_smallest_rudder),
+    ("HDAO reaches the goal sooner than RMPC and C-APF-TD3", "Table 4", claim_fastest),
+    ("The hierarchy makes HDAO work: HDAO avoids more than flat PPO", "Table 5", _beats("ppo")),
+    ("CTI makes HDAO work: HDAO avoids more than HDAO-CO", "Table 5", _beats("hdao-co")),
+    ("CTI beats DCPA: HDAO avoids more than HDAO-DCPA", "Table 6", _beats("hdao-dcpa")),
+    ("CTI beats TCPA: HDAO avoids more than HDAO-TCPA", "Table 6", _beats("hdao-tcpa")),
+)  # fmt: skip
+
+
+def evaluate_claims(rows: list[dict[str, Any]]) -> list[tuple[str, str, Verdict]]:
+    ep = Episodes(rows)
+    return [(claim, where, test(ep)) for claim, where, test in CLAIMS]
+
+
+def _ci(r: dict[str, Any], key: str, digits: int) -> str:
+    m = r[f"{key}_mean"]
+    if math.isnan(m):
+        return "-"
+    return f"{m:.{digits}f} [{r[f'{key}_lo']:.{digits}f}, {r[f'{key}_hi']:.{digits}f}]"
+
+
+def _paper_pm(v: tuple[float, float] | None, digits: int) -> str:
+    return "-" if v is None else f"{v[0]:.{digits}f} ± {v[1]:.{digits}f}"
+
+
+def reproduction_markdown(
+    summary: list[dict[str, Any]], rows: list[dict[str, Any]], meta: dict[str, Any]
+) -> str:
+    """The side-by-side tables and the claims, as Markdown."""
+    by = {(r["method"], r["scenario"]): r for r in summary}
+    md = [
+        f"Made by `{_command(meta)}` at commit `{str(meta.get('git_commit', '?'))[:12]}`, "
+        f"base seed {meta.get('base_seed', '?')}, {meta.get('runs', '?')} runs per scenario "
+        "and method (the same episodes for every method).  Ours: Avoid % [Wilson 95 % "
+        "interval]; Time, MinDis (closest surface clearance) and Rud (total rudder variation) "
+        "as mean [bootstrap 95 % interval] over successful runs; MinDis '-' where the method "
+        "collided at least once, as the paper writes it.  Paper: mean ± std.",
+        "",
+        "| table | scenario | method | Avoid % paper | Avoid % ours | Time s paper | Time s ours "
+        "| MinDis m paper | MinDis m ours | Rud deg paper | Rud deg ours |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for tname, (_, methods, table) in paper.TABLES.items():
+        for s in SCENARIO_ORDER:
+            for m in methods:
+                c = table.get(s, {}).get(m)
+                r = by.get((m, s))
+                if c is None:
+                    continue
+                if r is None:
+                    ours = ["not run"] * 4
+                else:
+                    md_ours = "-" if r["collisions"] else _ci(r, "min_dis_m", 2)
+                    ours = [
+                        f"{r['avoid_pct']:.0f} [{r['avoid_lo']:.0f}, {r['avoid_hi']:.0f}]",
+                        _ci(r, "time_s", 1),
+                        md_ours,
+                        _ci(r, "rud_tv_deg", 0),
+                    ]
+                md.append(
+                    f"| {tname[-1]} | {s} | {paper.LABELS.get(m, m)} | {c[0]:g} | {ours[0]} | "
+                    f"{_paper_pm(c[1], 1)} | {ours[1]} | {_paper_pm(c[2], 2)} | {ours[2]} | "
+                    f"{_paper_pm(c[3], 1)} | {ours[3]} |"
+                )
+    md += [
+        "",
+        f"Claims (paired tests on the same episodes, two-sided, alpha = {ALPHA}):",
+        "",
+        "| the paper's claim | where | on our model | evidence |",
+        "|---|---|---|---|",
+    ]
+    for claim, where, v in evaluate_claims(rows):
+        md.append(f"| {claim} | {where} | **{v.word}** | {v.evidence} |")
+    return "\n".join(md) + "\n"
+
+
+def _command(meta: dict[str, Any]) -> str:
+    cmd = str(meta.get("command", "auvctl compare"))
+    parts = cmd.split()
+    if parts and parts[0].endswith("auvctl"):
+        parts[0] = "auvctl"  # the path of the caller's virtual environment says nothing
+    return " ".join(parts)
+
+
+def update_readme(text: str, block: str) -> str:
+    """``text`` with the part between :data:`START` and :data:`END` replaced by ``block``."""
+    if START not in text or END not in text:
+        raise ValueError(f"the README has no reproduction markers ({START!r} ... {END!r})")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{START}\n{block}{END}{tail}"
+
+
+def readme_block(text: str) -> str:
+    """The part of ``text`` between the markers (what :func:`update_readme` wrote)."""
+    if START not in text or END not in text:
+        raise ValueError("no reproduction markers")
+    return text.split(START, 1)[1].split(END, 1)[0].removeprefix("\n")
