@@ -7,13 +7,15 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare bench weights clean
+.PHONY: help setup test test-all lint compare heldout results bench weights clean
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
 	@echo "make test      lint and run the default test suite"
 	@echo "make test-all  also the slow tests"
 	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
+	@echo "make heldout   every method under held-out conditions into runs/heldout (~15 min)"
+	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
 	@echo "make bench     print performance figures"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
 
@@ -36,7 +38,27 @@ test-all: setup lint
 	$(VENV)/bin/pytest -m "slow or not slow"
 
 compare: setup
-	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest
+	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest --expect results/episodes.csv
+
+# held-out conditions on a base seed never used before (docs/evaluation.md)
+HELDOUT_SEED ?= 9001
+HELDOUT_RUNS ?= 50
+HELDOUT_OUT  ?= runs/heldout
+CONDITIONS   := nominal strong-current more-obstacles cmems-scs
+heldout: setup
+	for c in $(CONDITIONS); do \
+	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $(HELDOUT_SEED) \
+	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
+	done
+
+# the committed results: main comparison, held-out runs, Fig. 5 curves, README tables
+results: setup
+	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out results --no-progress
+	$(MAKE) heldout HELDOUT_OUT=results/heldout
+	$(VENV)/bin/auvctl plot curves models/hdao/curves/seed* --out results/fig5_curves_hdao.png
+	$(VENV)/bin/auvctl plot curves models/ppo/curves/seed* --out results/fig5_curves_ppo.png
+	$(VENV)/bin/auvctl plot curves models/capf-td3/curves/seed* --out results/fig5_curves_capf-td3.png
+	$(VENV)/bin/auvctl report results --readme README.md
 
 bench: setup
 	$(VENV)/bin/auvctl bench sim

@@ -1,0 +1,116 @@
+"""The committed results, the README's reproduction block, the claims, held-out runs."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import assert_user_error
+
+from auvctl.evaluation.compare import CompareSettings, compare_episode_files, run_compare
+from auvctl.evaluation.reproduction import (
+    Episodes,
+    _beats,
+    claim_hdao_always_avoids,
+    readme_block,
+    update_readme,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+REGENERATED = ("summary.csv", "paired.csv", "table4.tex", "table5.tex", "table6.tex")
+
+
+def _copy_inputs(src: Path, dst: Path) -> None:
+    dst.mkdir(parents=True)
+    for f in ("episodes.csv", "run.json", "timing.csv"):
+        shutil.copy(src / f, dst / f)
+    if (src / "trajectories").is_dir():
+        shutil.copytree(src / "trajectories", dst / "trajectories")
+
+
+def test_report_regenerates_the_committed_results(tmp_path):
+    """`auvctl report results/` from the committed episodes.csv gives the committed tables."""
+    assert (RESULTS / "episodes.csv").exists(), "results/ is not committed (make results)"
+    out = tmp_path / "results"
+    _copy_inputs(RESULTS, out)
+    for d in sorted((RESULTS / "heldout").glob("*/episodes.csv")):
+        _copy_inputs(d.parent, out / "heldout" / d.parent.name)
+    from auvctl.cli import main
+
+    assert main(["report", str(out)]) == 0
+    for f in (*REGENERATED, "report.md", "reproduction.md"):
+        assert (out / f).read_bytes() == (RESULTS / f).read_bytes(), f
+    for d in sorted((RESULTS / "heldout").glob("*/summary.csv")):
+        got = out / "heldout" / d.parent.name / "summary.csv"
+        assert got.read_bytes() == d.read_bytes(), d
+
+
+def test_readme_shows_the_committed_reproduction_tables():
+    text = (ROOT / "README.md").read_text()
+    generated = (RESULTS / "reproduction.md").read_text().split("\n\n", 1)[1]
+    assert readme_block(text) == generated, "run `auvctl report results --readme README.md`"
+
+
+def test_update_readme_replaces_only_the_block():
+    from auvctl.evaluation.reproduction import END, START
+
+    text = f"intro\n{START}\nold\n{END}\nrest\n"
+    new = update_readme(text, "new table\n")
+    assert new == f"intro\n{START}\nnew table\n{END}\nrest\n"
+    assert readme_block(new) == "new table\n"
+    with pytest.raises(ValueError, match="markers"):
+        update_readme("no markers", "x")
+
+
+def _rows(rates: dict[str, float], n: int = 60) -> list[dict]:
+    rows = []
+    for m, rate in rates.items():
+        for s in ("static", "low-speed", "high-speed"):
+            for i in range(n):
+                ok = i < round(rate * n)
+                rows.append(
+                    {"method": m, "scenario": s, "run": i, "success": int(ok),
+                     "time_s": 50.0 + i % 7, "rud_tv_deg": 100.0 + i % 5}
+                )  # fmt: skip
+    return rows
+
+
+def test_claims_are_decided_by_paired_tests():
+    ep = Episodes(_rows({"hdao": 1.0, "ppo": 0.7, "hdao-dcpa": 0.98}))
+    assert claim_hdao_always_avoids(ep).holds is True
+    assert _beats("ppo")(ep).holds is True  # 54 discordant pairs, all for HDAO
+    assert _beats("hdao-dcpa")(ep).holds is False  # 3 discordant pairs: not significant
+    assert _beats("hdao-co")(ep).holds is None  # not run
+    worse = Episodes(_rows({"hdao": 0.8, "ppo": 0.9}))
+    assert claim_hdao_always_avoids(worse).holds is False
+    assert _beats("ppo")(worse).holds is False
+
+
+def test_expect_says_whether_episodes_were_reproduced(tmp_path):
+    s = CompareSettings(["static"], ["apf"], runs=2, out=tmp_path / "a", progress=False)
+    run_compare(s, log=lambda m: None)
+    ref = tmp_path / "ref.csv"
+    shutil.copy(tmp_path / "a" / "episodes.csv", ref)
+    assert "byte for byte" in compare_episode_files(tmp_path / "a" / "episodes.csv", ref)
+    text = ref.read_text().splitlines(keepends=True)
+    text[1] = text[1].replace(",success,", ",timeout,", 1)
+    ref.write_text("".join(text))
+    msg = compare_episode_files(tmp_path / "a" / "episodes.csv", ref)
+    assert "1 of 2 common episodes differ (1 in outcome)" in msg, msg
+    assert "does not exist" in compare_episode_files(ref, tmp_path / "missing.csv")
+
+
+def test_held_out_condition_changes_the_worlds(tmp_path):
+    import json
+
+    from auvctl.cli import main
+
+    out = tmp_path / "h"
+    args = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1"]
+    assert main([*args, "--condition", "more-obstacles", "--seed", "9001", "--out", str(out),
+                 "--no-progress"]) == 0  # fmt: skip
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["condition"] == "more-obstacles"
+    assert meta["scenarios"]["static"]["obstacles"]["count"] == [10, 12]
+    assert_user_error([*args, "--condition", "storm", "--out", str(tmp_path / "x")], tmp_path,
+                      match="unknown --condition")  # fmt: skip
