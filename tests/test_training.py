@@ -117,7 +117,7 @@ def test_plot_curves_over_seeds(tmp_path):
     assert_user_error(["plot", "curves", str(tmp_path)], tmp_path, match="not a training folder")
 
 
-def test_ship_picks_by_the_rule_and_copies_curves(tmp_path):
+def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
     import json
 
     from auvctl.cli import main
@@ -128,18 +128,23 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path):
         d = tmp_path / f"ppo-seed{seed}"
         Trainer(_small(total_steps=512, seed=seed, method="ppo"), d, log=lambda m: None).train()
         dirs.append(d)
-    # make seed 1 the better one on its train-eval record
-    ev = dirs[1] / "eval.csv"
-    rows = [ln.split(",") for ln in ev.read_text().splitlines()]
-    rows[1][4] = "1.0"  # success_rate of the first evaluation
-    ev.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    from auvctl.evaluation import ship
+
+    # the harness's verdict, scripted: seed 1's best_policy is the best candidate
+    rates = {("ppo-seed0", "best_policy"): 0.5, ("ppo-seed0", "policy"): 0.6,
+             ("ppo-seed1", "best_policy"): 0.9, ("ppo-seed1", "policy"): 0.9}  # fmt: skip
+    monkeypatch.setattr(
+        ship, "reevaluate",
+        lambda m, p, scs, n, w: dict.fromkeys(scs, rates[(p.parent.name, p.name)]),
+    )  # fmt: skip
     models = tmp_path / "models"
     assert main(["ship", "ppo", *map(str, dirs), "--models", str(models)]) == 0
     sel = json.loads((models / "ppo" / "selection.json").read_text())
     assert sel["chosen_seed"] == 1 and len(sel["candidates"]) == 2
+    assert sel["chosen_policy"] == "policy"  # a tie goes to the later policy
     assert (models / "ppo" / "curves" / "seed0" / "eval.csv").exists()
     assert (models / "ppo" / "policy.safetensors").read_bytes() == (
-        dirs[1] / "best_policy.safetensors"
+        dirs[1] / "policy.safetensors"
     ).read_bytes()
     assert make_ppo(weights=models / "ppo" / "policy").name == "ppo"
     from auvctl.commands.models import summary
@@ -150,3 +155,12 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path):
 
     assert_user_error(["ship", "hdao", str(dirs[0])], tmp_path, match="not 'hdao'")
     assert_user_error(["ship", "ppo", str(tmp_path / "nothing")], tmp_path, match="training folder")
+
+
+def test_ship_reevaluates_through_the_harness(tmp_path):
+    from auvctl.evaluation.ship import reevaluate
+
+    d = tmp_path / "ppo-seed0"
+    Trainer(_small(total_steps=256, method="ppo", env=TRIVIAL), d, log=lambda m: None).train()
+    rates = reevaluate("ppo", d / "policy", ["static"], 2, 1)
+    assert set(rates) == {"static"} and rates["static"] in (0.0, 0.5, 1.0)

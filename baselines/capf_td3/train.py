@@ -263,7 +263,9 @@ class TD3Trainer:
     def load(self, name: str = "checkpoint") -> None:
         tensors, side = load_checkpoint(self.out / name)
         meta = side["meta"]
-        if resume_identity(meta["config"]) != resume_identity(self.cfg.as_dict()):
+        # settings added since the checkpoint was written take their defaults
+        saved = TD3Config.from_dict(meta["config"]).as_dict()
+        if resume_identity(saved) != resume_identity(self.cfg.as_dict()):
             raise ValueError(
                 f"{self.out} was trained with another configuration; use another --out"
             )

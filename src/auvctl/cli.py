@@ -31,7 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "ship": (
         "pick one training run by the fixed rule; copy its policy and all curves to models/",
-        "auvctl.commands.ship:register",
+        "auvctl.evaluation.ship:register",
     ),
     "models": (
         "list the shipped weights: seeds, training steps and time, selection",

@@ -46,6 +46,14 @@ def summary(folder: Path) -> list[dict[str, Any]]:
                     "best_train_eval_success": c["best_success"],
                     "best_step": c["best_step"],
                     "final_train_eval_success": c["final_success"],
+                    # ship's second look: {policy: mean success} on more train-eval episodes
+                    "reevaluated": {
+                        r["policy"]: r["mean_success"] for r in c.get("reevaluated", [])
+                    },
+                    "reevaluated_episodes": sel.get("episodes_per_scenario"),
+                    "shipped_policy": sel.get("chosen_policy")
+                    if c["seed"] == sel["chosen_seed"]
+                    else None,
                 }
             )
     return out
@@ -61,15 +69,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"models: no shipped weights in {folder} (train and `auvctl ship` them)")
         return 0
     print(
-        "| method | seed | shipped | env steps | wall (min) | best train-eval success "
-        "(at step) | final train-eval success |"
+        "| method | seed | shipped | env steps | wall (min) | best periodic train-eval success "
+        "(at step) | final periodic | re-evaluated by ship: best_policy / final policy |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
+        rev = r["reevaluated"]
+        again = " / ".join(
+            f"{100 * rev[k]:.0f} %" if k in rev else "-" for k in ("best_policy", "policy")
+        )
+        if rev:
+            again += f" ({r['reevaluated_episodes']} episodes per scenario)"
+        shipped = (
+            f"yes ({r['shipped_policy']})"
+            if r["shipped_policy"]
+            else ("yes" if r["shipped"] else "")
+        )
         print(
-            f"| {r['method']} | {r['seed']} | {'yes' if r['shipped'] else ''} | "
+            f"| {r['method']} | {r['seed']} | {shipped} | "
             f"{r['env_steps']:,} | {r['wall_s'] / 60:.0f} | "
             f"{100 * r['best_train_eval_success']:.0f} % ({r['best_step']:,}) | "
-            f"{100 * r['final_train_eval_success']:.0f} % |"
+            f"{100 * r['final_train_eval_success']:.0f} % | {again or '-'} |"
         )
     return 0
