@@ -43,6 +43,9 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         help="train-eval episodes per scenario for each candidate (default 100)",
     )
     sp.add_argument("--workers", type=int, default=0, help="worker processes (default: cores)")
+    sp.add_argument(
+        "--dry-run", action="store_true", help="evaluate and print the candidates; copy nothing"
+    )
     return run
 
 
@@ -69,6 +72,13 @@ def _score(folder: Path) -> dict[str, Any]:
         "final_step": last,
         "final_success": means[last],
     }
+
+
+def _step(policy: Path) -> int | str:
+    try:
+        return int(json.loads(policy.with_suffix(".json").read_text())["meta"]["step"])
+    except (OSError, KeyError, ValueError):
+        return "?"
 
 
 def reevaluate(
@@ -119,8 +129,17 @@ def run(args: argparse.Namespace) -> int:
             mean = sum(rates.values()) / len(rates)
             cands.append({"seed": s["seed"], "run": s["run"], "policy": name, "order": k,
                           "success": rates, "mean_success": mean})  # fmt: skip
-            print(f"ship: seed {s['seed']} {name}: {100 * mean:.1f} % on train-eval episodes")
+            per = ", ".join(f"{sc} {100 * v:.0f} %" for sc, v in rates.items())
+            print(
+                f"ship: seed {s['seed']} {name} (step {_step(Path(s['run']) / name)}): "
+                f"{100 * mean:.1f} % on {args.episodes} train-eval episodes per scenario ({per})"
+            )
     chosen = max(cands, key=lambda c: (c["mean_success"], -c["seed"], c["order"]))
+    if args.dry_run:
+        print(
+            f"ship: would ship seed {chosen['seed']} {chosen['policy']} (--dry-run: nothing copied)"
+        )
+        return 0
     dest = Path(args.models) / args.method
     if dest.exists():
         shutil.rmtree(dest)
