@@ -93,7 +93,9 @@ class CorrectionLayer:
 
     def env_action(self, action: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The environment's normalised action for a TD3 correction ``action``."""
-        a0, a1, a2 = (min(max(float(v), -1.0), 1.0) for v in action[:3])
+        a0 = min(max(float(action[0]), -1.0), 1.0)
+        a1 = min(max(float(action[1]), -1.0), 1.0)
+        a2 = min(max(float(action[2]), -1.0), 1.0)
         psi = self.cmd[0] + a0 * self.cfg.psi_offset
         gamma = self.cmd[1] + a1 * self.cfg.gamma_offset
         speed = self.cfg.cruise_speed + a2 * self.cfg.speed_range
