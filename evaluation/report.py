@@ -31,6 +31,7 @@ from auvctl.evaluation.stats import (
     wilcoxon_p,
     wilson_interval,
 )
+from auvctl.figures import save_figure
 
 CONT = ("time_s", "min_dis_m", "rud_tv_deg", "stern_tv_deg", "path_m", "energy_j", "peak_cti")
 SUMMARY_COLUMNS = (
@@ -315,8 +316,7 @@ def _radar(summary: list[dict[str, Any]], out: Path) -> None:
         frameon=False,
     )
     fig.tight_layout(rect=(0, 0.05, 1, 0.93))
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"fig4_radar.{ext}", dpi=150)
+    save_figure(fig, out / "fig4_radar")
     plt.close(fig)
 
 
@@ -364,8 +364,7 @@ def _trajectories(folder: Path, summary: list[dict[str, Any]]) -> bool:
         ax.legend(fontsize=7, loc="best")
     if drawn:
         fig.tight_layout()
-        for ext in ("png", "pdf"):
-            fig.savefig(folder / f"fig6_trajectories.{ext}", dpi=150)
+        save_figure(fig, folder / "fig6_trajectories")
     plt.close(fig)
     return drawn
 

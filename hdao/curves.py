@@ -15,6 +15,7 @@ import numpy as np
 from scipy import stats
 
 from auvctl.errors import UserError
+from auvctl.figures import save_figure
 
 
 def _read(folder: Path) -> tuple[str, dict[str, dict[int, tuple[float, float]]]]:
@@ -86,8 +87,7 @@ def plot_curves(folders: list[Path], out: Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     stem = out.with_suffix("")
-    for ext in ("png", "pdf"):
-        fig.savefig(stem.with_suffix(f".{ext}"), dpi=150)
+    save_figure(fig, stem)
     plt.close(fig)
     return stem.with_suffix(".png")
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from auvctl.errors import UserError
+from auvctl.figures import save_figure
 
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -49,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
     ax.legend()
     ax.set_title("REMUS 100 turning circles (auvctl demo)")
     fig.tight_layout()
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"turning_circles.{ext}", dpi=150)
+    save_figure(fig, out / "turning_circles")
     np.savetxt(
         out / "turning_circles.csv",
         np.array(rows),
