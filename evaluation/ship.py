@@ -7,7 +7,7 @@ same episode runner) on ``--episodes`` "train-eval" episodes per training scenar
 ``episode_seed("train-eval", 0, S, i)``, i < episodes; the periodic evaluations used the
 first 10), and the candidate with the highest mean success is shipped; ties go to the
 lowest seed, then to the later policy.  The periodic evaluations' 10 episodes per
-scenario are too few to choose by: the best of ~300 noisy evaluations is optimistic.
+scenario are too few to choose by: the best of ~65 noisy evaluations is optimistic.
 ``compare``'s seeds never enter the choice.
 """
 
