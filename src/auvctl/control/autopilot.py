@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
@@ -176,12 +177,7 @@ class Autopilot:
         The loops feed back velocities relative to the water."""
         if not HAVE_NUMBA:
             return self.command_reference(x, psi_d, gamma_d, speed_d, dt, v_c)
-        vc = self._zero if v_c is None else np.asarray(v_c, dtype=np.float64)
-        return autopilot_step(
-            np.asarray(x, dtype=np.float64), float(psi_d), float(gamma_d), float(speed_d),
-            float(dt), vc, self.k_lat, self.k_lon, self._par, self._st, self.u_min,
-            self.u_max, np.empty(3),
-        )  # fmt: skip
+        return self._compiled(autopilot_step, x, psi_d, gamma_d, speed_d, dt, v_c)
 
     def action(
         self,
@@ -196,8 +192,20 @@ class Autopilot:
         if not HAVE_NUMBA:
             u = self.command_reference(x, psi_d, gamma_d, speed_d, dt, v_c)
             return input_to_action(u, self.u_min, self.u_max)
+        return self._compiled(autopilot_action, x, psi_d, gamma_d, speed_d, dt, v_c)
+
+    def _compiled(
+        self,
+        kernel: Any,
+        x: np.ndarray,
+        psi_d: float,
+        gamma_d: float,
+        speed_d: float,
+        dt: float,
+        v_c: np.ndarray | None,
+    ) -> np.ndarray:
         vc = self._zero if v_c is None else np.asarray(v_c, dtype=np.float64)
-        return autopilot_action(
+        return kernel(  # type: ignore[no-any-return]
             np.asarray(x, dtype=np.float64), float(psi_d), float(gamma_d), float(speed_d),
             float(dt), vc, self.k_lat, self.k_lon, self._par, self._st, self.u_min,
             self.u_max, np.empty(3),
