@@ -190,11 +190,12 @@ class Trainer:
         observation and outcome at the step where each slot's episode ended (or the last
         one).  Slots whose episode ended keep being stepped but nothing of theirs counts.
         ``self.fin_change`` receives each slot's summed fin movement |d rudder| + |d stern|
-        (rad, applied angles) over the held steps.
+        (rad, applied angles) over the held steps (zeros unless ``lambda_fin_rate`` > 0).
         """
         n = sum(c.n for c in cores)
         r_sum = np.zeros(n)
         fin = np.zeros(n)
+        track_fins = self.cfg.lambda_fin_rate > 0.0  # only the penalty needs them
         term = np.zeros(n, bool)
         trunc = np.zeros(n, bool)
         x_after = np.zeros((n, 12))
@@ -209,10 +210,12 @@ class Trainer:
                 live = ~(term[sl] | trunc[sl])
                 if not live.any():
                     continue
-                fins = core.sim.u[:, 1:3].copy()
+                fins = core.sim.u[:, 1:3].copy() if track_fins else None
                 r, te, tr = core.step(a[sl])
                 r_sum[sl] += np.where(live, r, 0.0)
-                fin[sl] += np.where(live, np.abs(core.sim.u[:, 1:3] - fins).sum(axis=1), 0.0)
+                if fins is not None:
+                    moved = np.abs(core.sim.u[:, 1:3] - fins).sum(axis=1)
+                    fin[sl] += np.where(live, moved, 0.0)
                 for k, val in core.terms.items():
                     terms[k][sl] += np.where(live, val, 0.0)
                 term[sl] |= te & live
