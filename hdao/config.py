@@ -108,7 +108,7 @@ BASE = TrainConfig(
     log_std_bounds=(-5.0, 0.0),
     log_std_init=-0.5,
     action_repeat=5,
-    total_steps=5_000_000,
+    total_steps=10_000_000,
     eval_every=5,
     checkpoint_every=5,
 )
