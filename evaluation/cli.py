@@ -47,8 +47,13 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
     sp.add_argument(
         "--expect",
         metavar="CSV",
-        help="at the end, say whether --out's episodes.csv reproduces CSV byte for byte "
-        "(make compare: results/episodes.csv)",
+        help="at the end, say whether --out's episodes.csv reproduces CSV byte for byte, and "
+        "if not exactly how not (make compare: results/episodes.csv)",
+    )
+    sp.add_argument(
+        "--strict",
+        action="store_true",
+        help="with --expect: exit 1 unless episodes.csv reproduces CSV byte for byte",
     )
     sp.add_argument(
         "--condition",
@@ -65,6 +70,8 @@ def run_compare_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.registry import available_methods
     from auvctl.world.scenarios import SCENARIOS
 
+    if args.strict and not args.expect:
+        raise UserError("--strict needs --expect CSV (the file to reproduce)")
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
     if args.condition not in CONDITIONS:
@@ -94,9 +101,13 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         f"report in {s.out}/report.md"
     )
     if args.expect:
-        from auvctl.evaluation.compare import compare_episode_files
+        from auvctl.evaluation.reproducibility import compare_episode_files, platform_line
 
-        print(compare_episode_files(s.out / "episodes.csv", Path(args.expect)))
+        rep = compare_episode_files(s.out / "episodes.csv", Path(args.expect))
+        print(rep.text)
+        print(platform_line())
+        if args.strict and not rep.identical:
+            return 1
     return 0
 
 

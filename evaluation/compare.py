@@ -463,26 +463,3 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         "workers": workers,
         "unavailable": unavailable,
     }
-
-
-def compare_episode_files(got: Path, expected: Path) -> str:
-    """One line: does ``got`` reproduce ``expected`` byte for byte, and if not, where not."""
-    if not expected.exists():
-        return f"reproduction: {expected} does not exist; nothing to compare with"
-    a, b = got.read_bytes(), expected.read_bytes()
-    if a == b:
-        return f"reproduction: {got} reproduces {expected} byte for byte"
-    ra = _read_rows(got, EPISODE_COLUMNS)
-    rb = _read_rows(expected, EPISODE_COLUMNS)
-    key = ("method", "scenario", "run")
-    ia = {tuple(r[k] for k in key): r for r in ra}
-    ib = {tuple(r[k] for k in key): r for r in rb}
-    common = sorted(set(ia) & set(ib))
-    differ = [k for k in common if ia[k] != ib[k]]
-    outcome = [k for k in differ if ia[k]["outcome"] != ib[k]["outcome"]]
-    first = f"; first: {' '.join(map(str, differ[0]))}" if differ else ""
-    return (
-        f"reproduction: {got} differs from {expected}: {len(differ)} of {len(common)} common "
-        f"episodes differ ({len(outcome)} in outcome), {len(set(ia) - set(ib))} only in "
-        f"{got}, {len(set(ib) - set(ia))} only in {expected}{first}"
-    )

@@ -85,10 +85,16 @@ def _f(x: Any) -> float:
 
 
 def load_episodes(folder: Path) -> list[dict[str, Any]]:
+    """The rows of ``folder/episodes.csv`` with numeric columns as numbers."""
     path = Path(folder) / "episodes.csv"
     if not path.exists():
         raise UserError(f"{path} does not exist; run `auvctl compare --out {folder}` first")
-    with path.open() as fh:
+    return load_episode_file(path)
+
+
+def load_episode_file(path: Path) -> list[dict[str, Any]]:
+    """The rows of an episodes.csv file with numeric columns as numbers."""
+    with Path(path).open() as fh:
         rows = list(csv.DictReader(fh))
     for r in rows:
         r["run"] = int(r["run"])

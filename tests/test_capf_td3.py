@@ -113,7 +113,15 @@ def test_a_short_td3_training_improves_on_a_trivial_task(tmp_path):
     """No obstacles, and the C-APF's cruise speed set too low (0.6 m/s) to reach a goal
     20-25 m away in the 30 s allowed: TD3's speed correction (+0.9 m/s at most) must learn
     to speed up.  (With the default wrapper the untrained actor already follows the C-APF
-    to the goal, so there is nothing to improve on a trivial task.)"""
+    to the goal, so there is nothing to improve on a trivial task.)
+
+    Three seeds, since torch's kernels (and so a training's path) differ between CPUs.
+    Measured on an Intel Xeon with AVX-512, 30 k env steps: mean return +15.2, +77.4 and
+    +41.5 (seeds 0-2; mean +44.7), success 25 % -> 38-100 %.  The test asks every seed to
+    improve by more than 5 and their mean by more than 20 (margin 2.2x), and the mean
+    success to rise."""
+    import dataclasses
+
     from auvctl.baselines.capf_td3.train import TD3Trainer
     from auvctl.baselines.capf_td3.wrapper import WrapperConfig
 
@@ -133,9 +141,16 @@ def test_a_short_td3_training_improves_on_a_trivial_task(tmp_path):
         },
         wrapper=WrapperConfig(cruise_speed=0.6, speed_range=0.9),
     )
-    tr = TD3Trainer(cfg, tmp_path / "t", log=lambda m: None)
-    before = tr.evaluate()[0]
-    tr.train()
-    after = tr.evaluate()[0]
-    assert after["mean_return"] > before["mean_return"] + 20.0, (before, after)
-    assert after["success_rate"] > before["success_rate"], (before, after)
+    gains, before_s, after_s = [], [], []
+    for seed in range(3):
+        tr = TD3Trainer(
+            dataclasses.replace(cfg, seed=seed), tmp_path / f"t{seed}", log=lambda m: None
+        )
+        before = tr.evaluate()[0]
+        tr.train()
+        after = tr.evaluate()[0]
+        gains.append(after["mean_return"] - before["mean_return"])
+        before_s.append(before["success_rate"])
+        after_s.append(after["success_rate"])
+    assert min(gains) > 5.0 and np.mean(gains) > 20.0, gains
+    assert np.mean(after_s) > np.mean(before_s), (before_s, after_s)

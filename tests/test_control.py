@@ -95,6 +95,8 @@ def test_apf_reaches_goals_without_collisions(scenario):
 
 
 def test_compiled_autopilot_equals_the_numpy_reference():
+    """The same arithmetic in two forms; sums may round differently (another order, or
+    fused multiply-adds on another CPU), so they agree to 1e-12 relative, not bit for bit."""
     a, b = Autopilot(), Autopilot()
     rng = np.random.default_rng(4)
     for k in range(200):
@@ -102,8 +104,11 @@ def test_compiled_autopilot_equals_the_numpy_reference():
         x[2], x[6] = 20.0 + rng.normal(), 1.5 + x[6]
         vc = None if k % 3 == 0 else rng.normal(size=3) * 0.3
         args = (x, rng.uniform(-3, 3), rng.uniform(-0.3, 0.3), rng.uniform(1, 2), 0.1, vc)
-        assert np.array_equal(a.command(*args), b.command_reference(*args))
-        assert (a.z_ref, a.z_int, a.psi_int) == (b.z_ref, b.z_int, b.psi_int)
+        np.testing.assert_allclose(a.command(*args), b.command_reference(*args), rtol=1e-12,
+                                   atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            (a.z_ref, a.z_int, a.psi_int), (b.z_ref, b.z_int, b.psi_int), rtol=1e-12, atol=1e-12
+        )
     a.reset()
     assert a.z_ref is None and a.z_int == 0.0
 

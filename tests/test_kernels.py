@@ -69,34 +69,45 @@ def test_risk_kernel_matches_risk_terms():
         assert np.allclose(got, ref, atol=1e-14), name
 
 
-def test_env_observation_matches_numpy_geometry():
+@pytest.mark.parametrize("risk", ["cti", "dcpa", "tcpa"])
+def test_env_observation_matches_numpy_geometry(risk):
     from auvctl.env.gym_env import AUVAvoidEnv
+    from auvctl.model.remus100 import rotation_matrix
 
-    env = AUVAvoidEnv(scenario="high-speed")
+    env = AUVAvoidEnv(scenario="high-speed", risk=risk)
     env.reset(seed=4)
     for _ in range(30):
-        obs, *_ = env.step(np.array([0.2, 0.1, -0.05]))
+        env.step(np.array([0.2, 0.1, -0.05]))
     c = env.core
     x = c.sim.x[0]
     ob = c.obstacles
     m = int(ob.count[0])
+    # make the case certain: obstacle 0 8 m ahead, closing at 1 m/s, then re-evaluate
+    ahead = np.array([np.cos(x[5]), np.sin(x[5]), 0.0])
+    ob.pos[0, 0] = x[:3] + 8.0 * ahead
+    ob.vel[0, 0] = -1.0 * ahead
+    c.refresh()
+    obs = c.observe()[0]
     rho, beta, alpha = relative_geometry(x[:3], x[4], x[5], ob.pos[0, :m])
-    clear = rho - ob.radius[0, :m] - c.config.scenario.auv_radius
+    radii = ob.radius[0, :m] + c.config.scenario.auv_radius
+    clear = rho - radii
     assert np.allclose(c.clearance[0, :m], clear, atol=1e-12)
     j = int(np.argmin(clear))
+    assert clear[j] <= c.config.scenario.sensing_range  # the nearest slot is filled
     slot = obs[21:31]
-    if clear[j] <= c.config.scenario.sensing_range:
-        assert slot[0] == 1.0
-        assert slot[1] == pytest.approx(clear[j] / 20.0, abs=1e-6)
-        assert slot[2] == pytest.approx(beta[j] / (np.pi / 2), abs=1e-6)
-        assert slot[3] == pytest.approx(np.sin(alpha[j]), abs=1e-6)
-        assert slot[9] == pytest.approx(
-            float(cti(clear[j], beta[j], alpha[j], variant="continuous")), abs=1e-6
-        )
-    # DCPA/TCPA agree with the numpy function
-    v_ned = np.zeros(3)
+    assert slot[0] == 1.0
+    assert slot[1] == pytest.approx(clear[j] / 20.0, abs=1e-6)
+    assert slot[2] == pytest.approx(beta[j] / (np.pi / 2), abs=1e-6)
+    assert slot[3] == pytest.approx(np.sin(alpha[j]), abs=1e-6)
+    # the env's risk of every detected obstacle is the numpy risk term on numpy DCPA/TCPA
+    v_ned = rotation_matrix(x[3], x[4], x[5]) @ x[6:9]
     d, t = dcpa_tcpa(ob.pos[0, :m] - x[:3], ob.vel[0, :m] - v_ned)
-    assert d.shape == (m,) and t.shape == (m,)
+    seen = clear <= c.config.scenario.sensing_range
+    q = RiskInputs(clear, beta, alpha, d - radii, t, seen)
+    ref = RISK_TERMS[risk](q, c.config.risk_config)
+    assert np.allclose(c.risk[0, :m][seen], ref[seen], atol=1e-9)
+    assert ref[j] > 0.0  # an approaching obstacle 8 m ahead is a risk under every term
+    assert slot[9] == pytest.approx(ref[j], abs=1e-6)
 
 
 def test_map_action():

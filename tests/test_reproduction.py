@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 from conftest import assert_user_error
 
-from auvctl.evaluation.compare import CompareSettings, compare_episode_files, run_compare
+from auvctl.evaluation.compare import CompareSettings, run_compare
+from auvctl.evaluation.reproducibility import compare_episode_files
 from auvctl.evaluation.reproduction import (
     Episodes,
     _beats,
@@ -89,15 +90,44 @@ def test_claims_are_decided_by_paired_tests():
 def test_expect_says_whether_episodes_were_reproduced(tmp_path):
     s = CompareSettings(["static"], ["apf"], runs=2, out=tmp_path / "a", progress=False)
     run_compare(s, log=lambda m: None)
+    got, ref = tmp_path / "a" / "episodes.csv", tmp_path / "ref.csv"
+    shutil.copy(got, ref)
+    rep = compare_episode_files(got, ref)
+    assert rep.identical and "byte for byte" in rep.text
+    lines = ref.read_text().splitlines(keepends=True)
+    head = lines[0].strip().split(",")
+    row = lines[1].rstrip("\n").split(",")
+    i = head.index("rud_tv_deg")
+    row[i] = repr(float(row[i]) * (1 + 1e-12))  # a last-bits difference
+    ref.write_text("".join([lines[0], ",".join(row) + "\n", *lines[2:]]))
+    rep = compare_episode_files(got, ref)
+    assert not rep.identical
+    assert "1 of 2 common episodes differ in metrics only, 0 in outcome" in rep.text, rep.text
+    assert "largest relative difference 1e-12 (rud_tv_deg of apf static 0)" in rep.text, rep.text
+    assert "tables identical at printed precision: yes" in rep.text
+    lines[2] = lines[2].replace(",success,,1,", ",timeout,,0,", 1)
+    ref.write_text("".join(lines))
+    rep = compare_episode_files(got, ref)
+    assert "0 of 2 common episodes differ in metrics only, 1 in outcome" in rep.text, rep.text
+    assert "tables identical at printed precision: no" in rep.text
+    assert "does not exist" in compare_episode_files(ref, tmp_path / "missing.csv").text
+
+
+def test_expect_strict_exits_1_on_a_mismatch(tmp_path, capsys):
+    from auvctl.cli import main
+
+    args = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
+            "--no-progress", "--out", str(tmp_path / "a")]  # fmt: skip
     ref = tmp_path / "ref.csv"
+    assert main([*args, "--expect", str(ref)]) == 0  # friendly default: no reference is no error
     shutil.copy(tmp_path / "a" / "episodes.csv", ref)
-    assert "byte for byte" in compare_episode_files(tmp_path / "a" / "episodes.csv", ref)
-    text = ref.read_text().splitlines(keepends=True)
-    text[1] = text[1].replace(",success,", ",timeout,", 1)
-    ref.write_text("".join(text))
-    msg = compare_episode_files(tmp_path / "a" / "episodes.csv", ref)
-    assert "1 of 2 common episodes differ (1 in outcome)" in msg, msg
-    assert "does not exist" in compare_episode_files(ref, tmp_path / "missing.csv")
+    assert main([*args, "--expect", str(ref), "--strict"]) == 0
+    out = capsys.readouterr().out
+    assert "byte for byte" in out and "platform: " in out and "simulator build" in out
+    ref.write_text(ref.read_text().replace(",success,,1,", ",timeout,,0,", 1))
+    assert main([*args, "--expect", str(ref)]) == 0
+    assert main([*args, "--expect", str(ref), "--strict"]) == 1
+    assert_user_error([*args, "--strict"], tmp_path, match="--strict needs --expect")
 
 
 def test_held_out_condition_changes_the_worlds(tmp_path):

@@ -24,6 +24,7 @@ from auvctl.control.autopilot import Autopilot
 from auvctl.control.base import Controller
 from auvctl.kernels import HAVE_NUMBA, njit
 from auvctl.model.remus100 import rotation_matrix
+from auvctl.numerics import dot, matvec, norm
 
 
 @dataclass(frozen=True)
@@ -55,34 +56,34 @@ def potential_direction(
 
     ``obs_*`` hold the detected obstacles (positions, velocities, surface clearances)."""
     to_goal = goal - pos
-    dist = float(np.linalg.norm(to_goal))
+    dist = norm(to_goal)
     force = to_goal / max(dist, 1e-6)
     for p, v, c in zip(obs_pos, obs_vel, obs_clear, strict=True):
         r = p - pos
         rv = v - vel
-        v2 = float(rv @ rv)
-        tau = 0.0 if v2 < 1e-9 else float(np.clip(-(r @ rv) / v2, 0.0, cfg.look_ahead))
+        v2 = dot(rv, rv)
+        tau = 0.0 if v2 < 1e-9 else float(np.clip(-dot(r, rv) / v2, 0.0, cfg.look_ahead))
         r_pred = r + rv * tau  # obstacle relative to the AUV at the closest approach
-        d_now = float(np.linalg.norm(r))
-        gap = min(c, c + float(np.linalg.norm(r_pred)) - d_now)  # predicted clearance
+        d_now = norm(r)
+        gap = min(c, c + norm(r_pred) - d_now)  # predicted clearance
         if gap >= cfg.influence:
             continue
         gap = max(gap, 0.05)
-        away = -r_pred / max(float(np.linalg.norm(r_pred)), 1e-6)
+        away = -r_pred / max(norm(r_pred), 1e-6)
         mag = cfg.k_rep * (1.0 / gap - 1.0 / cfg.influence)
         # tangential: the component of the goal direction perpendicular to `away`
-        tan = force - away * float(force @ away)
-        tn = float(np.linalg.norm(tan))
+        tan = force - away * dot(force, away)
+        tn = norm(tan)
         if tn < 1e-6:  # head-on: pick a side (horizontal, starboard)
             tan = np.array([-away[1], away[0], 0.0])
-            tn = float(np.linalg.norm(tan)) or 1.0
+            tn = norm(tan) or 1.0
         force = force + mag * (away + cfg.k_tan * tan / tn)
     top, bottom = z_bounds
     if pos[2] - top < cfg.wall_influence:
         force[2] += 2.0 * (cfg.wall_influence - (pos[2] - top)) / cfg.wall_influence
     if bottom - pos[2] < cfg.wall_influence:
         force[2] -= 2.0 * (cfg.wall_influence - (bottom - pos[2])) / cfg.wall_influence
-    n = float(np.linalg.norm(force))
+    n = norm(force)
     return force / n if n > 1e-9 else to_goal / max(dist, 1e-6)
 
 
@@ -228,7 +229,7 @@ class APFController(Controller):
                 self.cfg.gamma_max,
             )
         )
-        dist = float(np.linalg.norm(info["goal"] - pos))
+        dist = norm(info["goal"] - pos)
         speed = self.cfg.cruise_speed * min(1.0, dist / self.cfg.slow_radius)
         speed = max(speed, self.cfg.min_speed)
         return self.autopilot.action(x, psi_d, gamma_d, speed, self.dt, info.get("current"))
@@ -236,4 +237,4 @@ class APFController(Controller):
 
 def ground_velocity(x: np.ndarray) -> np.ndarray:
     """Velocity over ground (NED, m/s) of state x: R_b^n [u, v, w]."""
-    return rotation_matrix(x[3], x[4], x[5]) @ x[6:9]
+    return matvec(rotation_matrix(x[3], x[4], x[5]), x[6:9])

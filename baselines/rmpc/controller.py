@@ -17,13 +17,14 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import casadi as ca
-import control
 import numpy as np
 
 from auvctl.baselines.rmpc.qp import LTVQP, NU, NX, STATE_BOUNDED, QPWeights
 from auvctl.control.autopilot import Autopilot
 from auvctl.control.base import Controller, input_to_action
+from auvctl.control.lqr import dare_gain
 from auvctl.model import AUVModel, initial_state
+from auvctl.numerics import matvec, norm
 from auvctl.sim.codegen import compiled_function
 
 
@@ -96,8 +97,8 @@ class RMPCController(Controller):
         _, A, B = (np.asarray(m) for m in self.model.step_jac(x0, self.u_trim, np.zeros(3), 0.1))
         Q = np.diag([1.0, 1.0, 2.0, 1.0, 2.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2, 0.2])
         R = np.diag([0.05, 20.0, 20.0])
-        K, _, _ = control.dlqr(A, B, Q, R)
-        return -np.asarray(K)  # python-control: u = -K x; ours: u = u_bar + K (x - x_bar)
+        K = dare_gain(A, B, Q, R)  # control.dlqr's gain, the same bits on every CPU
+        return -K  # python-control: u = -K x; ours: u = u_bar + K (x - x_bar)
 
     # ----------------------------------------------------------------- API
     def reset(self, seed: int, world: dict[str, Any]) -> None:
@@ -235,7 +236,7 @@ class RMPCController(Controller):
         c = self.cfg
         ref = np.zeros((c.horizon + 1, NX))
         d = info["goal"] - x[:3]
-        dist = float(np.linalg.norm(d))
+        dist = norm(d)
         unit = d / max(dist, 1e-6)
         s = np.minimum(np.arange(c.horizon + 1) * c.dt_mpc * c.speed, dist)
         ref[:, 0:3] = x[:3] + s[:, None] * unit
@@ -283,7 +284,7 @@ class RMPCController(Controller):
         self.plan_age += 1
         if self.plan_age * self.dt > c.horizon * c.dt_mpc * 0.8:
             self.plan_x = None  # the plan ran out: replan from scratch next time
-        return np.clip(ub + self.K @ e, self.u_min, self.u_max)
+        return np.clip(ub + matvec(self.K, e), self.u_min, self.u_max)
 
     def _safe(self, x: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         self.stats["fallback_safe"] += 1  # counted per step flown this way

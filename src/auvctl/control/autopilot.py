@@ -22,13 +22,14 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
 
 from auvctl.control.base import input_to_action
+from auvctl.control.lqr import care_gain
 from auvctl.kernels import HAVE_NUMBA, njit
 from auvctl.model import AUVModel, initial_state
 from auvctl.model.remus100 import rotation_matrix
+from auvctl.numerics import dot, matvec
 
 LAT_IDX = (7, 9, 11, 3, 5)  # v, p, r, phi, psi
 LON_IDX = (8, 10, 4, 2)  # w, q, theta, z
@@ -53,7 +54,7 @@ def _wrap(a: float) -> float:
 
 def _body(x: np.ndarray, v: np.ndarray) -> np.ndarray:
     """NED vector v in the body frame of state x: R_b^n(phi, theta, psi)^T v."""
-    return rotation_matrix(x[3], x[4], x[5]).T @ np.asarray(v, dtype=float)
+    return matvec(rotation_matrix(x[3], x[4], x[5]).T, v)
 
 
 @njit(cache=True)
@@ -147,15 +148,15 @@ class Autopilot:
         a_lat[5, 4] = 1.0  # integral of the heading error (removes the propeller-roll offset)
         b_lat = np.zeros((6, 1))
         b_lat[:5, 0] = B[li, 1]
-        k_lat, _, _ = control.lqr(a_lat, b_lat, np.diag(w.q_lat), [[w.r_lat]])
+        k_lat = care_gain(a_lat, b_lat, np.diag(w.q_lat), np.array([[w.r_lat]]))
         lo = list(LON_IDX)
         a_lon = np.zeros((5, 5))
         a_lon[:4, :4] = A[np.ix_(lo, lo)]
         a_lon[4, 3] = 1.0  # integral of the depth error
         b_lon = np.zeros((5, 1))
         b_lon[:4, 0] = B[lo, 2]
-        k_lon, _, _ = control.lqr(a_lon, b_lon, np.diag(w.q_lon), [[w.r_lon]])
-        return np.asarray(k_lat).ravel(), np.asarray(k_lon).ravel()
+        k_lon = care_gain(a_lon, b_lon, np.diag(w.q_lon), np.array([[w.r_lon]]))
+        return k_lat.ravel(), k_lon.ravel()
 
     def reset(self, z: float | None = None) -> None:
         """Forget the depth reference and the integrator (call at episode start)."""
@@ -261,8 +262,8 @@ class Autopilot:
             self.psi_int = float(np.clip(self.psi_int + e_psi * dt, -5.0, 5.0))
         lat = np.array([nu_r[1], x[9], x[11], x[3], e_psi, self.psi_int])
         lon = np.array([nu_r[2], x[10], x[4], ez, self.z_int])
-        rudder = -float(self.k_lat @ lat)
-        stern = -float(self.k_lon @ lon)
+        rudder = -dot(self.k_lat, lat)
+        stern = -dot(self.k_lon, lon)
         thrust = self.model.trim_thrust(speed_d) + self.w.speed_gain * (speed_d - float(nu_r[0]))
         u = np.array([thrust, rudder, stern])
         return np.clip(u, self.u_min, self.u_max)

@@ -16,6 +16,7 @@ import numpy as np
 from auvctl import kernels
 from auvctl.env.config import EnvConfig
 from auvctl.model import AUVModel, initial_state
+from auvctl.numerics import norm
 from auvctl.sim import Simulator
 from auvctl.world.currents import make_current
 from auvctl.world.obstacles import ObstacleField
@@ -142,7 +143,7 @@ class AUVAvoidCore:
         self.t[i] = 0.0
         self.steps[i] = 0
         self.outcome[i] = RUNNING
-        self.prev_dist[i] = float(np.linalg.norm(ep.goal - ep.start))
+        self.prev_dist[i] = norm(ep.goal - ep.start)
         self.episode_seed[i] = ep.seed
         self._terms[i] = 0.0
         self.reward[i] = 0.0

@@ -24,7 +24,7 @@ import casadi as ca
 
 from auvctl.sim import blockgen
 
-CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+CFLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared", "-fno-math-errno")
 
 # status codes written by the driver, one int per vehicle
 STATUS_OK = 0
@@ -243,32 +243,50 @@ class CompileError(RuntimeError):
     """The C compiler failed or is missing."""
 
 
-def _simd_flags() -> tuple[str, ...] | None:
-    if platform.machine() in ("x86_64", "AMD64"):
-        return (
-            "-O3",
-            "-march=native",
-            "-mprefer-vector-width=256",
-            "-fno-math-errno",
-            "-fopenmp-simd",
-            "-fPIC",
-            "-shared",
-        )
-    if platform.machine() in ("aarch64", "arm64"):
-        return ("-O3", "-mcpu=native", "-fno-math-errno", "-fopenmp-simd", "-fPIC", "-shared")
-    return None
+# x86-64-v3 (Haswell and later, Zen and later): what the SIMD build requires of the CPU
+_X86_V3_FLAGS = ("avx", "avx2", "fma", "bmi1", "bmi2", "f16c", "movbe", "abm")
 
 
-def _cpu_fingerprint() -> str:
-    """Identifies the instruction set a ``-march=native`` build targets."""
+def _cpu_flags() -> set[str]:
+    """The CPU's feature flags from /proc/cpuinfo (empty where it cannot be read)."""
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
                 if line.startswith(("flags", "Features")):
-                    return line.strip()
+                    return set(line.split(":", 1)[1].split())
     except OSError:
         pass
-    return platform.processor() or platform.machine()
+    return set()
+
+
+def isa_level() -> str:
+    """The instruction-set level the SIMD build targets on this machine: ``x86-64-v3``,
+    ``x86-64-v2`` (no AVX2/FMA), ``armv8-a``, or ``none`` (no SIMD build)."""
+    m = platform.machine()
+    if m in ("x86_64", "AMD64"):
+        return "x86-64-v3" if set(_X86_V3_FLAGS) <= _cpu_flags() else "x86-64-v2"
+    if m in ("aarch64", "arm64"):
+        return "armv8-a"
+    return "none"
+
+
+def _simd_flags() -> tuple[str, ...] | None:
+    """Flags of the SIMD build: a fixed target, never ``-march=native``, and no fused
+    multiply-adds, so every CPU of one level runs the same instructions and rounds alike
+    (the libmvec variant that glibc picks is fixed by the level too)."""
+    level = isa_level()
+    if level == "none":
+        return None
+    return (
+        "-O3",
+        f"-march={level}",
+        *(("-mtune=generic",) if level.startswith("x86") else ()),
+        "-ffp-contract=off",
+        "-fno-math-errno",
+        "-fopenmp-simd",
+        "-fPIC",
+        "-shared",
+    )
 
 
 def _build(src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib: Path) -> None:
@@ -318,11 +336,10 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
                 errors.append(f"simd: {exc}")
                 continue
             libs: tuple[str, ...] = ("-lmvec", "-lm")
-            extra = _cpu_fingerprint()
         else:
-            src, flags, libs, extra = generate_source(fn), CFLAGS, ("-lm",), ""
+            src, flags, libs = generate_source(fn), CFLAGS, ("-lm",)
         key = hashlib.sha256(
-            "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__, extra]).encode()
+            "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__]).encode()
         ).hexdigest()[:20]
         lib = out_dir / f"{fn.name()}_{cand}_{key}.so"
         failed = lib.with_suffix(".failed")
@@ -358,7 +375,9 @@ def load_batch_function(lib: Path) -> tuple[ctypes._CFuncPtr, ctypes._CFuncPtr]:
     return fn, run
 
 
-def compiled_function(fn: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> ca.Function:
+def compiled_function(
+    fn: ca.Function, flags: tuple[str, ...] = ("-O1", "-ffp-contract=off")
+) -> ca.Function:
     """``fn`` compiled to C by CasADi's generator, cached by content hash, loaded back with
     ``casadi.external``: same inputs and outputs, many times faster than the CasADi VM.
     Falls back to ``fn`` itself where no C compiler works (``AUVCTL_CODEGEN=off`` too)."""

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvctl import numerics
 from auvctl.kernels import HAVE_NUMBA, njit
 
 ACTIVATIONS = {
     "relu": lambda x: np.maximum(x, 0.0),
-    "tanh": np.tanh,
+    "tanh": lambda x: numerics.tanh(x).astype(x.dtype),  # libm: CPU-independent
     "identity": lambda x: x,
 }
 

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from auvctl.numerics import exp
+
 EARTH_RADIUS_M = 6_371_000.0  # mean Earth radius (IUGG)
 
 #: CF standard names, then aliases, for each component
@@ -323,6 +325,6 @@ def sample_grid(
     out[:, 2] = -out[:, 2]  # up -> down
     valid &= np.isfinite(out).all(axis=1)
     if grid.surface_only:
-        out *= np.exp(-np.maximum(depth, 0.0) / depth_profile_m)[:, None]
+        out *= exp(-np.maximum(depth, 0.0) / depth_profile_m)[:, None]
     out[~valid] = 0.0
     return out, valid

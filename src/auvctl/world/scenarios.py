@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from auvctl.numerics import dot, norm
 from auvctl.world.currents import CurrentSpec
 from auvctl.world.geometry import Box
 
@@ -139,7 +140,7 @@ class Episode:
 
 
 def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
-    return float(np.linalg.norm(p - q)) - r - auv_r
+    return norm(p - q) - r - auv_r
 
 
 def generate_episode(sc: Scenario, seed: int) -> Episode:
@@ -177,7 +178,7 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
     oc = sc.obstacles
     m = int(g_obs.integers(oc.count[0], oc.count[1] + 1))
     path = goal - start
-    plen = float(np.linalg.norm(path))
+    plen = norm(path)
     unit = path / plen
     pos, rad, spd, hdg, elv = [], [], [], [], []
     for _ in range(m):
@@ -189,7 +190,7 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
             if g_obs.random() < oc.on_path_fraction:
                 f = g_obs.uniform(*oc.path_span)
                 off = g_obs.normal(0.0, oc.path_offset_sigma, 3)
-                off -= unit * float(off @ unit)  # normal to the path
+                off -= unit * dot(off, unit)  # normal to the path
                 p = start + f * path + off
                 if s > 0 and g_obs.random() < oc.intercept_fraction:
                     # be at p when the AUV, at its nominal speed, gets there
@@ -205,9 +206,7 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
                 _clearance(p, r, start, sc.auv_radius) >= sc.clearance_start_goal
                 and _clearance(p, r, goal, sc.auv_radius) >= sc.clearance_start_goal
             )
-            apart = all(
-                float(np.linalg.norm(p - q)) >= r + rq + 1.0 for q, rq in zip(pos, rad, strict=True)
-            )
+            apart = all(norm(p - q) >= r + rq + 1.0 for q, rq in zip(pos, rad, strict=True))
             if inside and clear and apart:
                 break
         else:
