@@ -5,24 +5,44 @@ simulator has no hand-written copy of the dynamics.  A small C driver loops over
 batch of vehicles and checks each result for numerical failure.
 
 Cache folder: ``$AUVCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/auvctl`` (default
-``~/.cache/auvctl``).  Compilation is atomic (build to a temporary name, then
-rename), so parallel worker processes can share the cache.
+``~/.cache/auvctl``).  Nothing in it is loaded unverified:
+
+* the folder must belong to the user (or root) and be writable by nobody else; otherwise
+  the libraries are built in a private temporary folder, and one line says so;
+* every library has a manifest (``NAME.so.json``: its SHA-256, the build key) written by
+  the process that built it; a library whose bytes do not match its manifest, or that has
+  none, is rebuilt, and one line says so;
+* a build failure is remembered in a marker that names its key and error; a marker that
+  is not such a record is ignored, and falling back because of one says so in one line.
+
+Builds hold an exclusive lock on the folder and are atomic (temporary names, then
+rename), so parallel worker processes share the cache.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import fcntl
 import hashlib
+import json
+import logging
 import os
 import platform
 import shutil
+import stat
 import subprocess
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
 
+from auvctl.errors import UserError
 from auvctl.sim import blockgen
+
+log = logging.getLogger(__name__)
+VARIANTS = ("auto", "simd", "scalar")
 
 CFLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared", "-fno-math-errno")
 
@@ -107,6 +127,102 @@ def cache_dir() -> Path:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "auvctl"
+
+
+_PRIVATE: Path | None = None  # this process's private build folder, when the cache is unsafe
+
+
+def _untrusted_reason(d: Path) -> str | None:
+    """Why ``d`` may hold files of someone else's (None: it is safe to load from)."""
+    st = d.stat()
+    if st.st_uid not in (os.geteuid(), 0):
+        return f"owned by user {st.st_uid}, not by you"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"writable by others (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def build_dir() -> Path:
+    """``cache_dir()/codegen``, created private (0700); a private temporary folder instead,
+    with one warning, where that folder (or the cache folder) is unsafe to load from."""
+    global _PRIVATE
+    if _PRIVATE is not None:
+        return _PRIVATE
+    d = cache_dir() / "codegen"
+    try:
+        d.mkdir(parents=True, exist_ok=True, mode=0o700)
+        reason = _untrusted_reason(d) or _untrusted_reason(d.parent)
+    except OSError as exc:
+        reason = f"not usable ({exc.strerror or exc})"
+    if reason is None:
+        return d
+    _PRIVATE = Path(tempfile.mkdtemp(prefix="auvctl-codegen-"))
+    log.warning(
+        "auvctl: the code-generation cache %s is %s; compiling into %s instead", d, reason,
+        _PRIVATE,
+    )  # fmt: skip
+    return _PRIVATE
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """Hold the folder's build lock (one builder at a time; parallel workers wait)."""
+    with open(folder / ".lock", "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _manifest(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".json")
+
+
+def _verified(lib: Path, key: str) -> bool:
+    """The cached library exists and matches the manifest its builder wrote; a mismatch
+    or a missing manifest is said in one line (the caller rebuilds)."""
+    if not lib.exists():
+        return False
+    try:
+        rec = json.loads(_manifest(lib).read_text())
+    except (OSError, ValueError):
+        rec = None
+    if not isinstance(rec, dict):
+        log.warning("auvctl: cached library %s has no valid manifest; rebuilding it", lib)
+        return False
+    if rec.get("key") != key or rec.get("sha256") != _file_sha256(lib):
+        log.warning("auvctl: cached library %s does not match its manifest; rebuilding it", lib)
+        return False
+    return True
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _failed_before(marker: Path, key: str) -> str | None:
+    """The error recorded by an earlier failed build of ``key``, or None (no valid record)."""
+    try:
+        rec = json.loads(marker.read_text())
+        return str(rec["error"]) if rec.get("key") == key else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def cached_build(
+    src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], stem: str
+) -> Path:
+    """The verified library built from ``src`` (reused when its manifest matches)."""
+    key = hashlib.sha256(
+        "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__]).encode()
+    ).hexdigest()[:20]
+    out = build_dir()
+    lib = out / f"{stem}_{key}.so"
+    with _locked(out):
+        if not _verified(lib, key):
+            _build(src, cc, flags, libs, lib, key)
+    return lib
 
 
 def find_compiler() -> str | None:
@@ -289,8 +405,10 @@ def _simd_flags() -> tuple[str, ...] | None:
     )
 
 
-def _build(src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib: Path) -> None:
-    lib.parent.mkdir(parents=True, exist_ok=True)
+def _build(
+    src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib: Path, key: str
+) -> None:
+    """Compile ``src`` into ``lib`` and write its manifest (under the folder's lock)."""
     fd, tmp_c = tempfile.mkstemp(suffix=".c", dir=lib.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(src)
@@ -301,15 +419,38 @@ def _build(src: str, cc: str, flags: tuple[str, ...], libs: tuple[str, ...], lib
         )
         if proc.returncode != 0:
             raise CompileError(f"C compilation failed: {proc.stderr.strip()[:500]}")
-        os.replace(tmp_so, lib)  # atomic: concurrent builders race harmlessly
+        tmp_m = tmp_so + ".json"
+        Path(tmp_m).write_text(json.dumps({"key": key, "sha256": _file_sha256(Path(tmp_so))}))
+        os.replace(tmp_so, lib)
+        os.replace(tmp_m, _manifest(lib))
     finally:
         for f in (tmp_c, tmp_so):
             if os.path.exists(f):
                 os.remove(f)
 
 
+def _sources(fn: ca.Function, cand: str) -> tuple[str, tuple[str, ...], tuple[str, ...]]:
+    """(C source, flags, libraries) of build variant ``cand`` of ``fn``."""
+    if cand == "scalar":
+        return generate_source(fn), CFLAGS, ("-lm",)
+    flags = _simd_flags()
+    if flags is None:
+        raise CompileError("no SIMD flags for this machine")
+    try:
+        return generate_simd_source(fn), flags, ("-lmvec", "-lm")
+    except blockgen.UnsupportedOp as exc:
+        raise CompileError(str(exc)) from None
+
+
+def failure_marker(fn: ca.Function, cand: str) -> Path:
+    """Where a failed build of variant ``cand`` of ``fn`` is remembered."""
+    src, flags, libs = _sources(fn, cand)
+    key = hashlib.sha256(f"{cand}|{src}|{flags}|{libs}|{find_compiler()}".encode()).hexdigest()
+    return build_dir() / f"{fn.name()}_{cand}_{key[:20]}.failed"
+
+
 def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
-    """Compile ``fn`` with its batch driver, or reuse the cached build.
+    """Compile ``fn`` with its batch driver, or reuse the verified cached build.
 
     ``variant``: ``"simd"`` (block-SIMD printer, libmvec), ``"scalar"`` (CasADi's own C
     generator) or ``"auto"`` (SIMD where it builds, else scalar; ``$AUVCTL_CODEGEN``
@@ -319,43 +460,36 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
     if cc is None:
         raise CompileError("no C compiler found (set CC or install gcc)")
     variant = os.environ.get("AUVCTL_CODEGEN", variant) if variant == "auto" else variant
-    if variant not in ("auto", "simd", "scalar"):
-        raise ValueError(f"unknown code-generation variant {variant!r} (simd, scalar or auto)")
-    out_dir = cache_dir() / "codegen"
+    if variant not in VARIANTS:
+        raise UserError(
+            f"unknown code-generation variant {variant!r} (AUVCTL_CODEGEN): use simd, scalar, "
+            "auto or off"
+        )
     errors: list[str] = []
-    candidates = ["simd", "scalar"] if variant == "auto" else [variant]
-    for cand in candidates:
-        if cand == "simd":
-            flags = _simd_flags()
-            if flags is None:
-                errors.append("simd: no SIMD flags for this machine")
-                continue
-            try:
-                src = generate_simd_source(fn)
-            except blockgen.UnsupportedOp as exc:
-                errors.append(f"simd: {exc}")
-                continue
-            libs: tuple[str, ...] = ("-lmvec", "-lm")
-        else:
-            src, flags, libs = generate_source(fn), CFLAGS, ("-lm",)
-        key = hashlib.sha256(
-            "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__]).encode()
-        ).hexdigest()[:20]
-        lib = out_dir / f"{fn.name()}_{cand}_{key}.so"
-        failed = lib.with_suffix(".failed")
-        if lib.exists():
-            return lib, cand
-        if failed.exists() and variant == "auto":
-            errors.append(f"{cand}: failed before ({failed})")
-            continue
+    for cand in ["simd", "scalar"] if variant == "auto" else [variant]:
         try:
-            _build(src, cc, flags, libs, lib)
-            return lib, cand
+            src, flags, libs = _sources(fn, cand)
+        except CompileError as exc:
+            errors.append(f"{cand}: {exc}")
+            continue
+        stem = f"{fn.name()}_{cand}"
+        marker = failure_marker(fn, cand)
+        key = marker.stem.rsplit("_", 1)[1]
+        if variant == "auto":
+            before = _failed_before(marker, key)
+            if before is not None:
+                log.warning(
+                    "auvctl: the %s build failed before (%s); using the next one. Delete %s "
+                    "to retry", cand, before[:120], marker,
+                )  # fmt: skip
+                errors.append(f"{cand}: failed before ({marker})")
+                continue
+        try:
+            return cached_build(src, cc, flags, libs, stem), cand
         except CompileError as exc:
             errors.append(f"{cand}: {exc}")
             if variant == "auto":
-                out_dir.mkdir(parents=True, exist_ok=True)
-                failed.write_text(str(exc))
+                marker.write_text(json.dumps({"key": key, "error": str(exc)}))
     raise CompileError("; ".join(errors))
 
 
@@ -381,15 +515,11 @@ def compiled_function(
     """``fn`` compiled to C by CasADi's generator, cached by content hash, loaded back with
     ``casadi.external``: same inputs and outputs, many times faster than the CasADi VM.
     Falls back to ``fn`` itself where no C compiler works (``AUVCTL_CODEGEN=off`` too)."""
-    import logging
-
     if os.environ.get("AUVCTL_CODEGEN") == "off":
         return fn
     cc = find_compiler()
     if cc is None:
-        logging.getLogger(__name__).warning(
-            "auvctl: no C compiler; %s runs in the CasADi VM", fn.name()
-        )
+        log.warning("auvctl: no C compiler; %s runs in the CasADi VM", fn.name())
         return fn
     with tempfile.TemporaryDirectory() as tmp:
         name = f"{fn.name()}.c"
@@ -397,16 +527,9 @@ def compiled_function(
         cg.add(fn)
         cg.generate(tmp + os.sep)
         src = Path(tmp, name).read_text()
-    key = hashlib.sha256(
-        "\n".join([src, cc, " ".join(flags), ca.__version__]).encode()
-    ).hexdigest()[:20]
-    lib = cache_dir() / "codegen" / f"{fn.name()}_ext_{key}.so"
-    if not lib.exists():
-        try:
-            _build(src, cc, (*flags, "-fPIC", "-shared"), ("-lm",), lib)
-        except CompileError as exc:
-            logging.getLogger(__name__).warning(
-                "auvctl: %s; %s runs in the CasADi VM", exc, fn.name()
-            )
-            return fn
+    try:
+        lib = cached_build(src, cc, (*flags, "-fPIC", "-shared"), ("-lm",), f"{fn.name()}_ext")
+    except CompileError as exc:
+        log.warning("auvctl: %s; %s runs in the CasADi VM", exc, fn.name())
+        return fn
     return ca.external(fn.name(), str(lib))
