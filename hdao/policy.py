@@ -15,6 +15,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auvctl.control.base import Controller
+from auvctl.env.config import make_config
+from auvctl.env.engine import observation_size
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import MODES
 from auvctl.kernels import njit
@@ -26,6 +28,16 @@ from auvctl.training.inference import (
     dense_chain,
     normalise_into,
     policy_decision,
+)
+from auvctl.training.validate import (
+    as_list,
+    check_count,
+    check_layers,
+    check_mlp,
+    check_rms,
+    policy_env,
+    policy_identity,
+    policy_meta,
 )
 
 
@@ -86,24 +98,37 @@ class PolicyController(Controller):
 
     def __init__(self, weights: str | Path) -> None:
         tensors, side = load_checkpoint(weights)
-        meta = side["meta"]
-        self.weights_sha256 = str(side["tensors_sha256"])  # enters compare's episode hashes
-        self.config = TrainConfig.from_dict(meta["config"])
-        self.env_overrides = dict(self.config.env)  # the observation it was trained on
+        where = f"{Path(weights).with_suffix('')}.json"
+        meta = policy_meta(side, where)
+        try:
+            self.config = TrainConfig.from_dict(meta["config"])
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            msg = f"{where}: meta.config is not a training configuration ({exc})"
+            raise CheckpointError(msg) from None
+        # the observation it was trained on; never the world (auvctl.training.validate)
+        self.env_overrides = policy_env(self.config.env, where)
+        check_count(self.config.action_repeat, "meta.config.action_repeat", where, 1, 100)
+        obs_dim = int(meta["obs_dim"])
+        expected = observation_size(make_config(**self.env_overrides).observation.k_nearest)
+        if obs_dim != expected:
+            raise CheckpointError(
+                f"{where}: meta.obs_dim is {obs_dim} (expected {expected}, the observation of "
+                "its environment settings)"
+            )
+        self.weights_sha256 = policy_identity(side)  # tensors + sidecar: in compare's hashes
         self.meta = meta
-        self._load(tensors, int(meta["obs_dim"]), str(weights))
+        check_rms(tensors, obs_dim, where)
+        self._load(tensors, obs_dim, where)
         self._k = 0
         self._a = np.zeros(3)
 
     def _load(self, tensors: dict[str, np.ndarray], obs_dim: int, where: str) -> None:
+        hidden = as_list(self.config.actor_hidden, "meta.config.actor_hidden", where)
+        check_layers(tensors, "actor.body.", obs_dim, hidden, where)
+        check_mlp(tensors, ["actor.mean"], (hidden[-1], 3), where)
         # body layers, ReLU, then the mean head: one MLP, one call per decision
         self.net = _head_mlp(tensors, "actor.", ["actor.mean"])
         self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"])
-        if self.net.in_features != obs_dim:
-            raise CheckpointError(
-                f"{where}: network input {self.net.in_features} does not "
-                f"match the observation size {obs_dim}"
-            )
 
     def reset(self, seed: int, world: dict[str, Any]) -> None:
         self._k = 0
@@ -140,11 +165,21 @@ class HDAOController(PolicyController):
         if not cfg.hierarchical or "actor_h.gauss.mean.weight" not in tensors:
             raise CheckpointError(f"{where}: not a hierarchical (HDAO) policy")
         n_ctx = 3 + len(MODES)
+        low = as_list(cfg.actor_hidden, "meta.config.actor_hidden", where)
+        high = as_list(cfg.high_actor_hidden, "meta.config.high_actor_hidden", where)
+        check_layers(tensors, "actor.body.", obs_dim + n_ctx, low, where)
+        check_mlp(tensors, ["actor.mean"], (low[-1], 3), where)
+        check_layers(tensors, "actor_h.gauss.body.", obs_dim, high, where)
+        check_mlp(tensors, ["actor_h.gauss.mean"], (high[-1], 3), where)
+        check_mlp(tensors, ["actor_h.mode"], (high[-1], len(MODES)), where)
+        check_count(cfg.macro_steps, "meta.config.macro_steps", where, 1, 1000)
+        scale = cfg.subgoal_scale
+        if len(scale) != 3 or not all(math.isfinite(v) and v > 0 for v in scale):
+            raise CheckpointError(f"{where}: meta.config.subgoal_scale is {scale!r} (expected "
+                                  "3 positive numbers, m)")  # fmt: skip
         self.low = _head_mlp(tensors, "actor.", ["actor.mean"])
         self.high = _head_mlp(tensors, "actor_h.gauss.", ["actor_h.gauss.mean", "actor_h.mode"])
         self.norm = ObservationNormaliser(tensors["rms.mean"], tensors["rms.var"], extra=n_ctx)
-        if self.low.in_features != obs_dim + n_ctx or self.high.in_features != obs_dim:
-            raise CheckpointError(f"{where}: network sizes do not match the observation")
         self.scale = tuple(float(v) for v in cfg.subgoal_scale)
         self.obs_dim = obs_dim
         self.target: tuple[float, float, float] = (0.0, 0.0, 0.0)

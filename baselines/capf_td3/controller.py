@@ -8,10 +8,20 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auvctl.baselines.capf_td3.train import TD3Config
-from auvctl.baselines.capf_td3.wrapper import CorrectionLayer
+from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, CorrectionLayer
 from auvctl.control.base import Controller
+from auvctl.env.config import make_config
+from auvctl.env.engine import observation_size
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
 from auvctl.training.inference import NumpyMLP
+from auvctl.training.validate import (
+    as_list,
+    check_count,
+    check_mlp,
+    policy_env,
+    policy_identity,
+    policy_meta,
+)
 from auvctl.world.scenarios import get_scenario
 
 
@@ -24,13 +34,26 @@ class CAPFTD3Controller(Controller):
 
     def __init__(self, weights: str | Path) -> None:
         tensors, side = load_checkpoint(weights)
-        meta = side["meta"]
-        self.weights_sha256 = str(side["tensors_sha256"])  # enters compare's episode hashes
-        self.config = TD3Config.from_dict(meta["config"])
-        self.env_overrides = dict(self.config.env)
+        where = f"{Path(weights).with_suffix('')}.json"
+        meta = policy_meta(side, where)
+        try:
+            self.config = TD3Config.from_dict(meta["config"])
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            msg = f"{where}: meta.config is not a TD3 configuration ({exc})"
+            raise CheckpointError(msg) from None
+        self.env_overrides = policy_env(self.config.env, where)  # never the world
+        self.weights_sha256 = policy_identity(side)  # tensors + sidecar: in compare's hashes
+        hidden = as_list(self.config.hidden, "meta.config.hidden", where)
+        n_in = observation_size(make_config(**self.env_overrides).observation.k_nearest)
+        if int(meta["obs_dim"]) != n_in + CAPFTD3Env.N_EXTRA:
+            raise CheckpointError(
+                f"{where}: meta.obs_dim is {meta['obs_dim']} (expected "
+                f"{n_in + CAPFTD3Env.N_EXTRA}, the augmented observation)"
+            )
+        keys = [f"actor.mu.{2 * k}" for k in range(len(hidden) + 1)]
+        check_mlp(tensors, keys, (int(meta["obs_dim"]), *hidden, 3), where)
+        check_count(self.config.wrapper.decision_steps, "wrapper.decision_steps", where, 1, 100)
         self.actor = NumpyMLP.from_state_dict(tensors, "actor.mu.", output="tanh")
-        if self.actor.in_features != int(meta["obs_dim"]):
-            raise CheckpointError(f"{weights}: actor input does not match the observation")
         self.layer: CorrectionLayer | None = None
         self._k = 0
         self._a = np.zeros(3)
