@@ -10,15 +10,14 @@ byte-identical ``episodes.csv`` and ``summary.csv`` whatever the number of worke
 
 from __future__ import annotations
 
-import csv
+import contextlib
+import fcntl
 import hashlib
-import io
 import json
-import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,36 +26,22 @@ import numpy as np
 
 from auvctl import __version__
 from auvctl.errors import UserError
-from auvctl.evaluation.metrics import METRIC_COLUMNS
+from auvctl.evaluation.episodes import (
+    EPISODE_COLUMNS,
+    TIMING_COLUMNS,
+    Appender,
+    read_rows,
+    write_rows,
+    write_text_atomic,
+)
 from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, available_methods, resolve
 from auvctl.evaluation.runner import EpisodeResult, EpisodeTask, run_episode
 from auvctl.provenance import git_commit
 from auvctl.seeds import episode_seed
 from auvctl.world.scenarios import SCENARIOS, Scenario, get_scenario
 
-EPISODE_COLUMNS = (
-    "method",
-    "scenario",
-    "run",
-    "seed",
-    "outcome",
-    "reason",
-    "success",
-    *METRIC_COLUMNS,
-    "controller_stats",
-    "config_hash",
-)
-TIMING_COLUMNS = (
-    "method",
-    "scenario",
-    "run",
-    "steps",
-    "act_median_us",
-    "act_p99_us",
-    "env_step_mean_us",
-    "episode_wall_s",
-    "harness_overhead",
-)
+MAX_RUNS = 100_000  # episodes per scenario and method (the paper's tables use 100)
+EXECUTORS = ("process", "ray")
 
 
 @dataclass
@@ -126,63 +111,6 @@ def episode_config(
     if weights is not None:
         d["weights"] = weights
     return d
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else repr(v)
-    return str(v)
-
-
-def _read_rows(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
-    """Rows of a CSV written by this module; an incomplete last line (a killed run) is
-    dropped."""
-    if not path.exists():
-        return []
-    text = path.read_text()
-    lines = text.splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
-        lines = lines[:-1]
-    if not lines:
-        return []
-    reader = csv.DictReader(io.StringIO("".join(lines)))
-    if tuple(reader.fieldnames or ()) != columns:
-        raise UserError(
-            f"{path} was not written by this auvctl version (columns differ); use another --out"
-        )
-    return [r for r in reader if None not in r.values() and len(r) == len(columns)]
-
-
-def _write_rows(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([_fmt(r[c]) for c in columns])
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-class _Appender:
-    """Appends rows durably (flush + fsync per row)."""
-
-    def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
-        self.columns = columns
-        new = not path.exists()
-        self.fh = path.open("a", newline="")
-        self.w = csv.writer(self.fh, lineterminator="\n")
-        if new:
-            self.w.writerow(columns)
-
-    def add(self, row: dict[str, Any]) -> None:
-        self.w.writerow([_fmt(row[c]) for c in self.columns])
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-
-    def close(self) -> None:
-        self.fh.close()
 
 
 class _Progress:
@@ -273,7 +201,7 @@ def _executor(
                 yield ray.get(done[0])
 
         return run_ray, (lambda: ray.shutdown() if started else None)
-    raise UserError(f"unknown --executor {kind!r}; choose process or ray")
+    raise UserError(f"unknown --executor {kind!r}; choose {' or '.join(EXECUTORS)}")
 
 
 def _ignore_sigint() -> None:
@@ -293,17 +221,53 @@ def _check_out(out: Path) -> None:
         raise UserError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
 
 
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``out`` for this process alone: a second compare into the same folder is
+    refused (one line naming the holder's PID) instead of interleaving its rows."""
+    fd = os.open(out / ".compare.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise UserError(
+                f"{out} is in use by another auvctl compare (PID {holder}); wait for it to "
+                "finish, or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Run (or resume) a comparison into ``s.out``; returns a summary dict."""
+    _check_settings(s)
+    _check_out(Path(s.out))
+    with folder_lock(Path(s.out)):
+        return _run_compare(s, log)
+
+
+def _check_settings(s: CompareSettings) -> None:
     if s.runs < 1:
         raise UserError("--runs must be at least 1")
+    if s.runs > MAX_RUNS:
+        raise UserError(f"--runs {s.runs} is more than {MAX_RUNS} episodes per scenario")
     if s.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
     if s.trajectory_runs < 0:
         raise UserError("--trajectories must be 0 or more")
+    if s.executor not in EXECUTORS:
+        raise UserError(f"unknown --executor {s.executor!r}; choose {' or '.join(EXECUTORS)}")
+    if str(s.out).strip() in ("", "."):
+        raise UserError("--out must name a folder for the results (not the current folder)")
+
+
+def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, Any]:
     workers = s.workers or (os.cpu_count() or 1)
     out = Path(s.out)
-    _check_out(out)
     scen_objs = []
     for name in s.scenarios:
         sc = get_scenario(name)
@@ -353,11 +317,12 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
             )
     elif s.resume:
         raise UserError(f"--resume: {out} holds no comparison to resume")
-    existing = _read_rows(ep_path, EPISODE_COLUMNS)
-    existing_t = _read_rows(tm_path, TIMING_COLUMNS)
+    runs_before = int(json.loads(meta_path.read_text()).get("runs", 0)) if meta_path.exists() else 0
+    existing = read_rows(ep_path, EPISODE_COLUMNS, max(runs_before, s.runs), warn=log)
+    existing_t = read_rows(tm_path, TIMING_COLUMNS)
     done_keys = {(r["method"], r["scenario"], int(r["run"])) for r in existing}
-    _write_rows(ep_path, EPISODE_COLUMNS, existing)  # drop a torn last line, if any
-    _write_rows(
+    write_rows(ep_path, EPISODE_COLUMNS, existing)  # drop a torn last line, if any
+    write_rows(
         tm_path,
         TIMING_COLUMNS,
         [r for r in existing_t if (r["method"], r["scenario"], int(r["run"])) in done_keys],
@@ -376,7 +341,7 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
         old = json.loads(meta_path.read_text())
         meta["methods"] = list(dict.fromkeys([*old.get("methods", []), *meta["methods"]]))
         meta["runs"] = max(int(old.get("runs", 0)), s.runs)
-    meta_path.write_text(json.dumps(meta, indent=1, sort_keys=True, default=str) + "\n")
+    write_text_atomic(meta_path, json.dumps(meta, indent=1, sort_keys=True, default=str) + "\n")
 
     tasks = []
     for sc in scen_objs:
@@ -405,7 +370,7 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
                 )
     if done_keys:
         log(f"resuming: {len(done_keys)} episodes already in {ep_path}, {len(tasks)} to run")
-    ep_app, tm_app = _Appender(ep_path, EPISODE_COLUMNS), _Appender(tm_path, TIMING_COLUMNS)
+    ep_app, tm_app = Appender(ep_path, EPISODE_COLUMNS), Appender(tm_path, TIMING_COLUMNS)
     prog = _Progress(len(tasks), s.progress)
     run, shutdown = _executor(s.executor, workers)
     t0 = time.time()
@@ -450,9 +415,9 @@ def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[
             int(r["run"]),
         )
 
-    rows = sorted(_read_rows(ep_path, EPISODE_COLUMNS), key=key)
-    _write_rows(ep_path, EPISODE_COLUMNS, rows)
-    _write_rows(tm_path, TIMING_COLUMNS, sorted(_read_rows(tm_path, TIMING_COLUMNS), key=key))
+    rows = sorted(read_rows(ep_path, EPISODE_COLUMNS), key=key)
+    write_rows(ep_path, EPISODE_COLUMNS, rows)
+    write_rows(tm_path, TIMING_COLUMNS, sorted(read_rows(tm_path, TIMING_COLUMNS), key=key))
     from auvctl.evaluation.report import write_report
 
     write_report(out)

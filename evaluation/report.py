@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 import zlib
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ import numpy as np
 
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
+from auvctl.evaluation.episodes import EPISODE_COLUMNS, read_rows
 from auvctl.evaluation.heldout import heldout_folders, heldout_markdown
 from auvctl.evaluation.reproduction import reproduction_markdown
 from auvctl.evaluation.stats import (
@@ -85,17 +87,26 @@ def _f(x: Any) -> float:
 
 
 def load_episodes(folder: Path) -> list[dict[str, Any]]:
-    """The rows of ``folder/episodes.csv`` with numeric columns as numbers."""
+    """The verified rows of ``folder/episodes.csv`` with numeric columns as numbers; rows
+    that fail verification are dropped with one line each on stderr."""
     path = Path(folder) / "episodes.csv"
     if not path.exists():
         raise UserError(f"{path} does not exist; run `auvctl compare --out {folder}` first")
-    return load_episode_file(path)
+    runs = None
+    meta = Path(folder) / "run.json"
+    if meta.exists():
+        try:
+            runs = int(json.loads(meta.read_text()).get("runs")) or None
+        except (ValueError, TypeError):
+            raise UserError(f"{meta} is not a run description written by compare") from None
+    return load_episode_file(path, runs)
 
 
-def load_episode_file(path: Path) -> list[dict[str, Any]]:
-    """The rows of an episodes.csv file with numeric columns as numbers."""
-    with Path(path).open() as fh:
-        rows = list(csv.DictReader(fh))
+def load_episode_file(path: Path, runs: int | None = None) -> list[dict[str, Any]]:
+    """The verified rows of an episodes.csv file with numeric columns as numbers."""
+    rows: list[dict[str, Any]] = list(
+        read_rows(Path(path), EPISODE_COLUMNS, runs, warn=lambda m: print(m, file=sys.stderr))
+    )
     for r in rows:
         r["run"] = int(r["run"])
         r["success"] = int(r["success"])
