@@ -175,7 +175,9 @@ def _executor(
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+        )
 
         def run(tasks: list[EpisodeTask]) -> Iterable[EpisodeResult]:
             futs = [pool.submit(run_episode, t) for t in tasks]
@@ -204,11 +206,34 @@ def _executor(
     raise UserError(f"unknown --executor {kind!r}; choose {' or '.join(EXECUTORS)}")
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which saves what finished and stops them."""
+def _worker_init(parent: int) -> None:
+    """Workers leave Ctrl-C to the parent (which saves what finished and stops them), and
+    die with it: a killed compare leaves no worker behind."""
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with, args=(parent,), daemon=True).start()
+
+
+def _exit_with(parent: int) -> None:
+    """Wait (in a thread) for process ``parent`` to end, then end this process."""
+    import select
+
+    try:
+        fd = os.pidfd_open(parent)  # Linux >= 5.3: readable once the process has exited
+    except (AttributeError, OSError):
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])
+    else:  # pragma: no cover - other systems: poll
+        while True:
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(1.0)
+    os._exit(1)
 
 
 def _check_out(out: Path) -> None:

@@ -99,3 +99,55 @@ def test_a_second_compare_into_the_same_folder_is_refused(tmp_path):
     assert done.returncode == 0, done.stderr
     assert len(list(csv.DictReader(ep.open()))) == len(rows) + 1
     assert os.path.exists(out / ".compare.lock")
+
+
+def _children(pid):
+    """Every live descendant of ``pid`` (from /proc)."""
+    parent = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    parts = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if parts[0] != "Z":
+                parent[int(d)] = int(parts[1])
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for c, pp in parent.items():
+            if pp == p and c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_die_with_a_killed_compare(tmp_path):
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "auvctl.cli", "compare", "--methods", "apf", "--scenarios",
+            "static", "--runs", "200", "--workers", "2", "--no-progress",
+            "--out", str(out)]  # fmt: skip
+    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ep = out / "episodes.csv"
+    for _ in range(900):
+        if ep.exists() and len(_lines(ep)) > 3:
+            break
+        time.sleep(0.1)
+    kids = _children(p.pid)
+    assert len(kids) >= 2, kids  # the forkserver and its workers
+    p.kill()
+    p.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.2)
+    assert not [k for k in kids if _alive(k)], "workers outlived their compare"
