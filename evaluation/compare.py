@@ -40,7 +40,7 @@ from auvctl.provenance import git_commit
 from auvctl.seeds import episode_seed
 from auvctl.world.scenarios import SCENARIOS, Scenario, get_scenario
 
-MAX_RUNS = 100_000  # episodes per scenario and method (the paper's tables use 100)
+MAX_RUNS = 10_000  # episodes per scenario and method (the paper's tables use 100)
 EXECUTORS = ("process", "ray")
 
 

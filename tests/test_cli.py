@@ -145,3 +145,49 @@ def test_bench_train_json():
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
     assert data["ppo"]["env_steps_per_s"] > 0 and data["ppo"]["decision_us"] > 0
+
+
+SIM = ["simulate", "--thrust", "3", "--rudder", "0", "--stern", "0", "--duration", "10"]
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--dt", "1e-300"], "--dt"),
+        (["--duration", "1e9"], "steps"),
+        (["--set", "B=-1"], "B (buoyancy"),
+        (["--set", "W=0"], "W (weight"),
+        (["--u0", "-1"], "--u0"),
+    ],
+)
+def test_simulate_refuses_implausible_values(tmp_path, args, match):
+    out = tmp_path / "x.csv"
+    assert_user_error([*SIM, *args, "--out", str(out)], tmp_path, match=match)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--seed", "-1"], "0 or more"),
+        (["--runs", "1000000"], "more than 10000"),
+        (["--executor", "foo"], "unknown --executor"),
+    ],
+)
+def test_compare_checks_every_argument_before_writing(tmp_path, args, match):
+    out = tmp_path / "never"
+    assert_user_error(["compare", "--methods", "apf", *args, "--out", str(out)], tmp_path,
+                      match=match)  # fmt: skip
+    assert not out.exists()
+
+
+def test_compare_refuses_the_current_folder(tmp_path):
+    assert_user_error(["compare", "--methods", "apf", "--out", ""], tmp_path, match="--out")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_scenario_time_limit_must_be_positive():
+    from auvctl.env.config import make_config
+
+    with pytest.raises(ValueError, match="time_limit must be a positive number"):
+        make_config("static", time_limit=-1)

@@ -78,18 +78,50 @@ def test_batched_equals_single_episode_by_episode():
     assert resets >= n  # episodes ended and restarted on both sides
 
 
-def test_hostile_actions_are_clipped_and_nan_rejected():
+def test_hostile_actions_are_clipped_or_rejected():
+    """Finite values outside [-1, 1] are clipped; NaN, +-inf, strings and other shapes are
+    refused with a ValueError; a step after the episode ended needs a reset."""
+    from gymnasium.error import ResetNeeded
+
     env = AUVAvoidEnv(scenario="static")
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(3))
     env.reset(seed=0)
-    for a in ([np.inf, -np.inf, 1e9], [1e9, 1e9, -1e9], [-1e300, 0, 0]):
+    for a in ([1e300, -1e300, 1e9], [1e9, 1e9, -1e9], [-1e300, 0, 0]):
         obs, r, *_ = env.step(np.array(a))
         assert np.all(np.isfinite(obs)) and np.isfinite(r)
     u = env.core.sim.u[0]
     assert env.core.model.u_min[0] <= u[0] <= env.core.model.u_max[0]
-    with pytest.raises(ValueError, match="NaN"):
-        env.step(np.array([0.0, np.nan, 0.0]))
+    for bad in ([0.0, np.nan, 0.0], [np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf]):
+        with pytest.raises(ValueError, match="not finite"):
+            env.step(np.array(bad))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(4))
+    with pytest.raises(ValueError, match="numbers"):
+        env.step(np.array(["1", "0", "0"]))
+    env.reset(seed=0)
+    while True:
+        *_, term, trunc, _ = env.step(np.array([1.0, 1.0, 0.0]))
+        if term or trunc:
+            break
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(3))
+
+
+def test_vector_actions_must_have_shape_n_by_3():
+    from auvctl.env.config import make_config
+    from auvctl.env.engine import AUVAvoidCore
+
+    core = AUVAvoidCore(make_config("static"), n=3)
+    for i in range(3):
+        core.reset_env(i, i)
+    core.refresh()
+    core.step(np.zeros((3, 3)))
+    for bad in (np.zeros((3, 1)), np.zeros(9), np.zeros((1, 9)), np.zeros((9,)).reshape(9, 1)):
+        with pytest.raises(ValueError, match=r"shape \(3, 3\)"):
+            core.step(bad)
+    with pytest.raises(ValueError, match="numbers"):
+        core.step(np.full((3, 3), "a"))
 
 
 def test_random_rollouts_never_crash_and_end_with_a_reason():

@@ -113,6 +113,7 @@ def test_env_observation_matches_numpy_geometry(risk):
 def test_map_action():
     out = np.zeros((2, 3))
     lo, hi = np.array([0.0, -0.2, -0.2]), np.array([9.0, 0.2, 0.2])
-    assert K.map_action(np.array([[-1.0, 0.0, 1.0], [1e9, -np.inf, 0.5]]), lo, hi, out) == -1
+    assert K.map_action(np.array([[-1.0, 0.0, 1.0], [1e9, -1e300, 0.5]]), lo, hi, out) == -1
     assert np.allclose(out, [[0.0, 0.0, 0.2], [9.0, -0.2, 0.1]])
     assert K.map_action(np.array([[0.0, np.nan, 0.0]]), lo, hi, np.zeros((1, 3))) == 1
+    assert K.map_action(np.array([[0.0, 0.0, -np.inf]]), lo, hi, np.zeros((1, 3))) == 2

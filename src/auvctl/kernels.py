@@ -219,13 +219,13 @@ def gauss_markov_advance(gm, sigma, a, key, step_count):  # type: ignore[no-unty
 @njit(cache=True)
 def map_action(action, lo, hi, out):  # type: ignore[no-untyped-def]
     """Normalised actions (N, 3) -> actuator commands ``out``: finite values clipped to
-    [-1, 1], then ``lo + (a + 1) / 2 (hi - lo)``.  Returns the flat index of the first NaN,
-    or -1."""
+    [-1, 1], then ``lo + (a + 1) / 2 (hi - lo)``.  Returns the flat index of the first NaN
+    or infinity, or -1."""
     n = action.shape[0]
     for i in range(n):
         for c in range(3):
             a = action[i, c]
-            if a != a:
+            if not abs(a) <= 1.7976931348623157e308:  # NaN or +-inf
                 return i * 3 + c
             a = min(max(a, -1.0), 1.0)
             out[i, c] = lo[c] + (a + 1.0) * 0.5 * (hi[c] - lo[c])

@@ -14,6 +14,11 @@ from auvctl.errors import UserError
 COLUMNS = ("t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 
 
+MAX_DT = 1.0  # s: the RK4 step stays accurate and stable well below this
+MAX_STEPS = 1_000_000  # output rows (about 28 h at dt = 0.1 s)
+MAX_U0 = 3.0  # m/s: REMUS 100's top speed is about 2.6 m/s
+
+
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("--thrust", type=float, required=True, help="propeller thrust (N)")
     sp.add_argument(
@@ -49,8 +54,17 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"--{name} must be a finite number")
     if args.duration <= 0:
         raise UserError("--duration must be positive (s)")
-    if args.dt <= 0 or args.dt > args.duration:
-        raise UserError("--dt must be positive and not longer than --duration (s)")
+    if args.dt <= 0 or args.dt > min(args.duration, MAX_DT):
+        raise UserError(
+            f"--dt must be positive, at most {MAX_DT:g} s and not longer than --duration (s)"
+        )
+    if args.duration / args.dt > MAX_STEPS:
+        raise UserError(
+            f"--duration / --dt is {args.duration / args.dt:.3g} steps; at most {MAX_STEPS:,} "
+            "(a longer --dt or a shorter --duration)"
+        )
+    if not 0.0 <= args.u0 <= MAX_U0:
+        raise UserError(f"--u0 must be between 0 and {MAX_U0:g} m/s (initial surge speed)")
     try:
         params = remus100_parameters(**parse_overrides(args.set))
     except (UnknownParameterError, ValueError) as exc:

@@ -153,20 +153,25 @@ class AUVAvoidCore:
     def action_to_input(self, action: np.ndarray) -> np.ndarray:
         """Normalised actions (N, 3) in [-1, 1] -> [thrust N, rudder rad, stern rad].
 
-        Finite values outside [-1, 1] are clipped; NaN is rejected (ValueError)."""
-        a = (
-            action
-            if (
-                isinstance(action, np.ndarray)
-                and action.dtype == np.float64
-                and action.shape == (self.n, 3)
-            )
-            else (np.asarray(action, dtype=np.float64).reshape(self.n, 3))
-        )
+        Finite values outside [-1, 1] are clipped; NaN and +-inf are rejected, and so is any
+        other shape than (N, 3) or a non-numeric array (ValueError)."""
+        if (
+            isinstance(action, np.ndarray)
+            and action.dtype == np.float64
+            and action.shape == (self.n, 3)
+        ):
+            a = action
+        else:
+            a = np.asarray(action)
+            if a.dtype.kind not in "fiu":
+                raise ValueError(f"actions must be numbers, got an array of dtype {a.dtype}")
+            if a.shape != (self.n, 3):
+                raise ValueError(f"actions must have shape ({self.n}, 3), got {a.shape}")
+            a = a.astype(np.float64)
         bad = kernels.map_action(a, self.u_lo, self.u_hi, self._u)
         if bad >= 0:
             raise ValueError(
-                f"action contains NaN (environment {bad // 3}, component {bad % 3}); "
+                f"action is not finite (environment {bad // 3}, component {bad % 3}); "
                 "actions must be finite numbers in [-1, 1]"
             )
         return self._u

@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from auvctl.env.config import EnvConfig, make_config
 from auvctl.env.engine import AUVAvoidCore
@@ -47,6 +48,7 @@ class AUVAvoidEnv(gym.Env):
         self.action_space = ACTION_SPACE
         self._seeds: np.random.Generator | None = None
         self._action = np.zeros((1, 3))
+        self._ended = True  # step() needs a reset() first
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -63,14 +65,20 @@ class AUVAvoidEnv(gym.Env):
             episode = int(self._seeds.integers(0, MAX_SEED))
         self.core.reset_env(0, episode)
         self.core.refresh()
+        self._ended = False
         return self.core.observe()[0], self.core.info(0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
+        if self._ended:
+            raise ResetNeeded("the episode has ended (or never started): call reset() first")
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"action must be numbers, got an array of dtype {a.dtype}")
         if a.shape != (3,):
             raise ValueError(f"action must have shape (3,), got {a.shape}")
         self._action[0] = a
         reward, terminated, truncated = self.core.step(self._action)
+        self._ended = bool(terminated[0] or truncated[0])
         return (
             self.core.observe()[0],
             float(reward[0]),

@@ -192,6 +192,10 @@ class UnknownParameterError(KeyError):
         return str(self.args[0])
 
 
+#: parameters that only make physical sense above zero
+POSITIVE = ("W", "B", "m", "I_xx", "I_yy", "I_zz", "rho", "g", "delta_rate_max")
+
+
 def remus100_parameters(**overrides: float) -> Parameters:
     """The REMUS 100 set with optional overrides by name, e.g. ``remus100_parameters(B=299)``."""
     values = {k: p.value for k, p in REMUS100.items()}
@@ -206,8 +210,13 @@ def remus100_parameters(**overrides: float) -> Parameters:
         if not math.isfinite(fval):
             raise ValueError(f"model parameter {name} must be finite, got {val!r}")
         values[name] = fval
-    if values["m"] <= 0:
-        raise ValueError("model parameter m (mass) must be positive")
+    for name in POSITIVE:
+        if values[name] <= 0:
+            p = REMUS100[name]
+            raise ValueError(
+                f"model parameter {name} ({p.description}, {p.unit}) must be positive, got "
+                f"{values[name]:g}"
+            )
     if values["delta_max"] <= 0:
         raise ValueError("model parameter delta_max must be positive")
     if values["thrust_max"] < values["thrust_min"]:

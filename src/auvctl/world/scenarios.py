@@ -59,6 +59,16 @@ class Scenario:
     current: CurrentSpec = field(default_factory=CurrentSpec)
     k_max: int = 8  # obstacle slots per environment
 
+    def __post_init__(self) -> None:
+        for name in ("dt", "time_limit", "sensing_range", "auv_radius", "nominal_speed"):
+            v = getattr(self, name, 1.0)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(
+                    f"scenario {self.name}: {name} must be a positive number, got {v!r}"
+                )
+        if self.time_limit / self.dt > 10_000_000:
+            raise ValueError(f"scenario {self.name}: time_limit / dt exceeds 10,000,000 steps")
+
     def with_overrides(self, **kw: Any) -> Scenario:
         """A copy with fields replaced (``obstacles`` may be given as a dict of fields)."""
         if isinstance(kw.get("obstacles"), dict):
