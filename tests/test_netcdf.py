@@ -145,3 +145,70 @@ def test_netcdf_current_option(tmp_path):
     assert c.grid.lat.min() >= 30.0 - 1e-9 and c.grid.lon.size == 6  # cropped around the box
     v, ok = c.sample(np.array([[0.0, 0.0, 5.0], [100.0, -50.0, 5.0]]), np.zeros(2))
     assert ok.all() and np.allclose(v[:, 1], 0.3)
+
+
+def _field(path, lat, lon, u_of=lambda la, lo: 0.1 * la + 0.01 * lo, scale=1.0):
+    """A surface current whose value identifies its grid point: u = 0.1 lat + 0.01 lon."""
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    u = u_of(la, lo) * scale
+    attrs = {"units": "m/s"}
+    xr.Dataset(
+        {"uo": (("latitude", "longitude"), u, attrs), "vo": (("latitude", "longitude"),
+                                                             np.zeros_like(u), attrs)},
+        coords={"latitude": lat, "longitude": lon},
+    ).to_netcdf(path)  # fmt: skip
+    return path
+
+
+def test_axes_in_any_order_give_the_same_grid(tmp_path):
+    lat, lon = np.linspace(20.0, 21.0, 6), np.linspace(110.0, 111.0, 5)
+    ref = load_current_grid(_field(tmp_path / "a.nc", lat, lon))
+    rng = np.random.default_rng(0)
+    for name, la, lo in [
+        ("desc_lon.nc", lat, lon[::-1]),
+        ("desc_lat.nc", lat[::-1], lon),
+        ("shuffled.nc", rng.permutation(lat), rng.permutation(lon)),
+    ]:
+        g = load_current_grid(_field(tmp_path / name, la, lo))
+        assert np.array_equal(g.lat, ref.lat) and np.array_equal(g.lon, ref.lon), name
+        np.testing.assert_allclose(g.u, ref.u, rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_a_repeated_axis_value_is_refused(tmp_path):
+    lat = np.array([20.0, 20.5, 20.5, 21.0])
+    with pytest.raises(CurrentFileError, match="latitude axis repeats values"):
+        load_current_grid(_field(tmp_path / "r.nc", lat, np.linspace(110.0, 111.0, 4)))
+
+
+def test_a_single_row_grid_is_refused(tmp_path):
+    p = _field(tmp_path / "s.nc", np.array([20.0]), np.linspace(110.0, 111.0, 4))
+    with pytest.raises(CurrentFileError, match="1 latitude"):
+        load_current_grid(p)
+
+
+def test_implausible_speeds_are_refused(tmp_path):
+    p = _field(tmp_path / "f.nc", np.linspace(20.0, 21.0, 3), np.linspace(110.0, 111.0, 3),
+               u_of=lambda la, lo: np.full(la.shape, 1e6))  # fmt: skip
+    with pytest.raises(CurrentFileError, match="check the units"):
+        load_current_grid(p)
+
+
+def test_a_huge_declared_grid_is_cropped_lazily_or_refused(tmp_path):
+    import netCDF4
+
+    p = tmp_path / "huge.nc"
+    with netCDF4.Dataset(p, "w") as ds:
+        ds.createDimension("latitude", 20000)
+        ds.createDimension("longitude", 20000)
+        ds.createVariable("latitude", "f8", ("latitude",))[:] = np.linspace(-60, 60, 20000)
+        ds.createVariable("longitude", "f8", ("longitude",))[:] = np.linspace(0, 359.9, 20000)
+        for name in ("uo", "vo"):
+            v = ds.createVariable(name, "f4", ("latitude", "longitude"), zlib=True,
+                                  chunksizes=(500, 500))  # fmt: skip
+            v.units = "m/s"
+            v[13300:13400, 6100:6150] = 0.1  # the only data written: the mission area
+    assert p.stat().st_size < 5_000_000  # a small file that declares 400 million cells
+    with pytest.raises(CurrentFileError, match="more than the"):
+        load_current_grid(p)
+    g = load_current_grid(p, lat_range=(20.0, 20.1), lon_range=(110.0, 110.1))
+    assert g.u.shape[2:] == (17, 6) and np.allclose(g.u, 0.1)

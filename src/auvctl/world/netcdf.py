@@ -9,6 +9,7 @@ in one :class:`CurrentFileError` whose message names the problem.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -138,6 +139,40 @@ def _scale(var) -> float:  # type: ignore[no-untyped-def]
     return _UNITS[units]
 
 
+MAX_SPEED_MS = 10.0  # m/s: no ocean current comes near this; larger values mean wrong units
+MAX_LOAD_MB_DEFAULT = 2048  # memory one load may take (u, v, w as float64); AUVCTL_MAX_CURRENT_MB
+
+
+def _axis_order(values: np.ndarray, name: str, where: str) -> np.ndarray:
+    """Indices that put a coordinate axis in increasing order (any file order is accepted;
+    repeated or non-finite values are refused)."""
+    if values.ndim != 1:
+        raise CurrentFileError(f"{where}: only 1-D {name} coordinates are supported")
+    if not np.isfinite(values).all():
+        raise CurrentFileError(f"{where}: the {name} axis holds NaN or inf values")
+    if np.unique(values).size != values.size:
+        raise CurrentFileError(
+            f"{where}: the {name} axis repeats values; it cannot be interpolated"
+        )
+    return np.argsort(values, kind="stable")
+
+
+def _within(values: np.ndarray, order: np.ndarray, rng: tuple[float, float] | None) -> np.ndarray:
+    """The file indices (in increasing coordinate order) of values inside ``rng``."""
+    if rng is None:
+        return order
+    v = values[order]
+    return order[(v >= min(rng)) & (v <= max(rng))]
+
+
+def _max_load_bytes() -> int:
+    text = os.environ.get("AUVCTL_MAX_CURRENT_MB", str(MAX_LOAD_MB_DEFAULT))
+    try:
+        return int(float(text) * 2**20)
+    except ValueError:
+        raise CurrentFileError(f"AUVCTL_MAX_CURRENT_MB={text!r} is not a number (MB)") from None
+
+
 def load_current_grid(
     path: str | Path,
     *,
@@ -146,8 +181,10 @@ def load_current_grid(
     time_policy: str = "clamp",
     min_abs_lat: float = 0.0,
 ) -> CurrentGrid:
-    """Read a NetCDF current file and crop it to ``lat_range`` x ``lon_range`` (deg).
+    """Read a NetCDF current file, cropped to ``lat_range`` x ``lon_range`` (deg).
 
+    Axes may come in any order (they are sorted); only the cropped part is read from disk,
+    and a crop larger than ``AUVCTL_MAX_CURRENT_MB`` (default 2048) is refused.
     ``time_policy`` says what sampling outside the file's time span does: ``clamp`` (hold
     the first/last record), ``periodic`` (wrap around) or ``error``.  ``min_abs_lat``
     masks cells closer to the equator (surface geostrophic currents are undefined there).
@@ -168,77 +205,96 @@ def load_current_grid(
             f"cannot read {path} as NetCDF ({type(exc).__name__}: {exc})"
         ) from None
     with ds:
-        un, vn = _find_var(ds, "u", True), _find_var(ds, "v", True)
-        wn = _find_var(ds, "w", False)
-        u = ds[un]
-        lat_d = _find_coord(ds, u, "lat", True)
-        lon_d = _find_coord(ds, u, "lon", True)
-        dep_d = _find_coord(ds, u, "depth", False)
-        tim_d = _find_coord(ds, u, "time", False)
-        dims = [d for d in (tim_d, dep_d, lat_d, lon_d) if d is not None]
-        extra = [d for d in u.dims if d not in dims]
-        if extra:
-            raise CurrentFileError(f"variable {un!r} has unexpected dimensions {extra}")
-        lat = np.asarray(ds[lat_d].values, dtype=float)
-        lon = np.asarray(ds[lon_d].values, dtype=float)
-        if lat.ndim != 1 or lon.ndim != 1:
-            raise CurrentFileError("only regular lat/lon grids (1-D coordinates) are supported")
+        return _read_grid(ds, path, lat_range, lon_range, time_policy, min_abs_lat)
 
-        def arr(name):  # type: ignore[no-untyped-def]
-            var = ds[name]
-            if set(var.dims) != set(u.dims):
-                raise CurrentFileError(f"variables {un!r} and {name!r} are on different grids")
-            a = var.transpose(*dims).values.astype(float) * _scale(var)
-            if tim_d is None:
-                a = a[None]
-            if dep_d is None:
-                a = a[:, None]
-            return a
 
-        U, V = arr(un), arr(vn)
-        W = arr(wn) if wn is not None else np.zeros_like(U)
-        if dep_d is not None:
-            depth = np.abs(np.asarray(ds[dep_d].values, dtype=float))
+def _read_grid(ds, path, lat_range, lon_range, time_policy, min_abs_lat):  # type: ignore[no-untyped-def]
+    where = path.name
+    un, vn = _find_var(ds, "u", True), _find_var(ds, "v", True)
+    wn = _find_var(ds, "w", False)
+    u = ds[un]
+    lat_d = _find_coord(ds, u, "lat", True)
+    lon_d = _find_coord(ds, u, "lon", True)
+    dep_d = _find_coord(ds, u, "depth", False)
+    tim_d = _find_coord(ds, u, "time", False)
+    dims = [d for d in (tim_d, dep_d, lat_d, lon_d) if d is not None]
+    extra = [d for d in u.dims if d not in dims]
+    if extra:
+        raise CurrentFileError(f"variable {un!r} has unexpected dimensions {extra}")
+    lat = np.asarray(ds[lat_d].values, dtype=float)
+    lon = np.asarray(ds[lon_d].values, dtype=float)
+    depth = np.abs(np.asarray(ds[dep_d].values, dtype=float)) if dep_d else np.zeros(1)
+    if tim_d is not None:
+        tv = ds[tim_d].values
+        if np.issubdtype(tv.dtype, np.datetime64):
+            time = ((tv - tv.min()) / np.timedelta64(1, "s")).astype(float)
         else:
-            depth = np.zeros(1)
-        if tim_d is not None:
-            tv = ds[tim_d].values
-            if np.issubdtype(tv.dtype, np.datetime64):
-                time = (tv - tv[0]) / np.timedelta64(1, "s")
-            else:
-                time = np.asarray(tv, dtype=float) - float(tv[0])
-            time = np.asarray(time, dtype=float)
-        else:
-            time = np.zeros(1)
-
-    # normalise orientation: increasing lat, lon, depth, time
-    if lat.size > 1 and lat[0] > lat[-1]:
-        lat, U, V, W = lat[::-1], U[:, :, ::-1], V[:, :, ::-1], W[:, :, ::-1]
-    if depth.size > 1 and depth[0] > depth[-1]:
-        depth, U, V, W = depth[::-1], U[:, ::-1], V[:, ::-1], W[:, ::-1]
-    if lon_range is not None and lon.max() > 180.0 and min(lon_range) < 0:
+            time = np.asarray(tv, dtype=float)
+            time = time - time.min() if time.size else time
+    else:
+        time = np.zeros(1)
+    if lon_range is not None and lon.size and lon.max() > 180.0 and min(lon_range) < 0:
         lon_range = (lon_range[0] % 360.0, lon_range[1] % 360.0)
-    # crop
-    if lat_range is not None or lon_range is not None:
-        la = lat_range or (-90.0, 90.0)
-        lo = lon_range or (-360.0, 360.0)
-        mi = (lat >= min(la)) & (lat <= max(la))
-        mj = (lon >= min(lo)) & (lon <= max(lo))
-        if not mi.any() or not mj.any():
+    sel = {
+        lat_d: _within(lat, _axis_order(lat, "latitude", where), lat_range),
+        lon_d: _within(lon, _axis_order(lon, "longitude", where), lon_range),
+    }
+    if sel[lat_d].size == 0 or sel[lon_d].size == 0:
+        la, lo = lat_range or (-90.0, 90.0), lon_range or (-360.0, 360.0)
+        raise CurrentFileError(
+            f"{where} does not overlap the mission area lat {la}, lon {lo} "
+            f"(file covers lat {lat.min():.3f}..{lat.max():.3f}, "
+            f"lon {lon.min():.3f}..{lon.max():.3f})"
+        )
+    if sel[lat_d].size < 2 or sel[lon_d].size < 2:
+        raise CurrentFileError(
+            f"{where}: the mission area covers {sel[lat_d].size} latitude(s) x "
+            f"{sel[lon_d].size} longitude(s); interpolation needs at least 2 x 2 grid points "
+            "(widen lat_range / lon_range)"
+        )
+    if dep_d is not None:
+        sel[dep_d] = _axis_order(depth, "depth", where)
+    if tim_d is not None:
+        sel[tim_d] = _axis_order(time, "time", where)
+    cells = int(np.prod([len(v) for v in sel.values()]))
+    need = cells * 8 * 3
+    if need > _max_load_bytes():
+        raise CurrentFileError(
+            f"{where}: the mission area holds {cells:,} cells ({need / 2**30:.1f} GiB as float64), "
+            f"more than the {_max_load_bytes() / 2**30:.1f} GiB a load may take; crop it with "
+            "lat_range / lon_range, or raise AUVCTL_MAX_CURRENT_MB"
+        )
+
+    def arr(name):  # type: ignore[no-untyped-def]
+        var = ds[name]
+        if set(var.dims) != set(u.dims):
+            raise CurrentFileError(f"variables {un!r} and {name!r} are on different grids")
+        a = var.isel(sel).transpose(*dims).values.astype(float) * _scale(var)
+        if tim_d is None:
+            a = a[None]
+        if dep_d is None:
+            a = a[:, None]
+        return a
+
+    U, V = arr(un), arr(vn)
+    W = arr(wn) if wn is not None else np.zeros_like(U)
+    lat, lon = lat[sel[lat_d]], lon[sel[lon_d]]
+    if dep_d is not None:
+        depth = depth[sel[dep_d]]
+    if tim_d is not None:
+        time = time[sel[tim_d]]
+    for comp, a in (("u", U), ("v", V), ("w", W)):
+        top = np.nanmax(np.abs(a)) if np.isfinite(a).any() else 0.0
+        if top > MAX_SPEED_MS:
             raise CurrentFileError(
-                f"{path.name} does not overlap the mission area lat {la}, lon {lo} "
-                f"(file covers lat {lat.min():.3f}..{lat.max():.3f}, "
-                f"lon {lon.min():.3f}..{lon.max():.3f})"
+                f"{where}: {comp} reaches {top:.3g} m/s after its units; ocean currents stay "
+                f"below about 3 m/s (limit {MAX_SPEED_MS:g} m/s): check the units attribute"
             )
-        lat, lon = lat[mi], lon[mj]
-        U, V, W = (a[:, :, mi][:, :, :, mj] for a in (U, V, W))
     if min_abs_lat > 0:
         near = np.abs(lat) < min_abs_lat
         U[:, :, near], V[:, :, near], W[:, :, near] = np.nan, np.nan, np.nan
     if not (np.isfinite(U) & np.isfinite(V)).any():
-        raise CurrentFileError(
-            f"{path.name}: every cell in the mission area is NaN (land or no data)"
-        )
+        raise CurrentFileError(f"{where}: every cell in the mission area is NaN (land or no data)")
     W = np.where(np.isfinite(U) & np.isfinite(V) & ~np.isfinite(W), 0.0, W)  # w absent -> 0
     return CurrentGrid(
         lat=lat,
