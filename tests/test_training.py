@@ -164,3 +164,24 @@ def test_ship_reevaluates_through_the_harness(tmp_path):
     Trainer(_small(total_steps=256, method="ppo", env=TRIVIAL), d, log=lambda m: None).train()
     rates = reevaluate("ppo", d / "policy", ["static"], 2, 1)
     assert set(rates) == {"static"} and rates["static"] in (0.0, 0.5, 1.0)
+
+
+def test_resume_from_a_damaged_checkpoint_is_one_line_and_changes_nothing(tmp_path):
+    import json
+
+    from conftest import assert_user_error
+
+    from auvctl.cli import main
+
+    d = tmp_path / "run"
+    args = ["train", "ppo", "--steps", "1", "--out", str(d), "--set", "rollout=64",
+            "--set", "envs_per_scenario=1", "--set", "eval_episodes=1"]  # fmt: skip
+    assert main(args) == 0
+    ck = d / "checkpoint.json"
+    side = json.loads(ck.read_text())
+    del side["meta"]["opt_actor"]  # the optimiser state is gone
+    ck.write_text(json.dumps(side))
+    before = ck.read_bytes()
+    assert_user_error([*args, "--resume", "--steps", "500"], tmp_path,
+                      match="checkpoint.json is incomplete or damaged (KeyError")  # fmt: skip
+    assert ck.read_bytes() == before

@@ -98,6 +98,12 @@ def run(args: argparse.Namespace) -> int:
             trainer.load()
         except (CheckpointError, ValueError) as exc:
             raise UserError(f"--resume: {exc}") from None
+        except (KeyError, TypeError, IndexError, RuntimeError) as exc:  # a damaged checkpoint
+            raise UserError(
+                f"--resume: {out}/checkpoint.json is incomplete or damaged "
+                f"({type(exc).__name__}: {str(exc)[:200]}); nothing was changed: resume from "
+                "another copy, or train into a new --out"
+            ) from None
         sys.stderr.write(f"resumed at step {trainer.env_steps}\n")
     trainer.train()
     print(
