@@ -41,12 +41,12 @@ def dispatch_changes() -> dict[str, str]:
     return env
 
 
-def _compare(out: Path, extra_env: dict[str, str]) -> None:
+def _compare(out: Path, extra_env: dict[str, str], methods: str, runs: int) -> None:
     env = {**os.environ, **extra_env}
     for k in ("NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME"):
         if k not in extra_env:
             env.pop(k, None)
-    args = ["compare", "--methods", METHODS, "--scenarios", "all", "--runs", "2",
+    args = ["compare", "--methods", methods, "--scenarios", "all", "--runs", str(runs),
             "--trajectories", "0", "--no-progress", "--workers", "1",
             "--out", str(out)]  # fmt: skip
     p = subprocess.run(
@@ -80,10 +80,23 @@ def test_numpy_dispatch_is_changed_by_the_environment():
     assert p.stdout.strip() == "False", p.stdout + p.stderr
 
 
-def test_episodes_are_byte_identical_under_other_simd_kernels(tmp_path):
-    _compare(tmp_path / "default", {})
-    _compare(tmp_path / "changed", dispatch_changes())
+def _assert_dispatch_independent(tmp_path: Path, methods: str, runs: int) -> None:
+    _compare(tmp_path / "default", {}, methods, runs)
+    _compare(tmp_path / "changed", dispatch_changes(), methods, runs)
     got, ref = tmp_path / "changed" / "episodes.csv", tmp_path / "default" / "episodes.csv"
     rep = compare_episode_files(got, ref)
     assert rep.identical, f"{rep.text} under {dispatch_changes()}"
-    assert len(ref.read_text().splitlines()) == 1 + 4 * 3 * 2
+    n_methods = len(methods.split(","))
+    assert len(ref.read_text().splitlines()) == 1 + n_methods * 3 * runs
+
+
+def test_episodes_are_byte_identical_under_other_simd_kernels(tmp_path):
+    _assert_dispatch_independent(tmp_path, METHODS, runs=2)
+
+
+@pytest.mark.slow
+def test_every_method_is_byte_identical_under_other_simd_kernels(tmp_path):
+    """Every registered method with its shipped weights, 10 episodes per scenario."""
+    from auvctl.evaluation.registry import available_methods
+
+    _assert_dispatch_independent(tmp_path, ",".join(available_methods()), runs=10)
