@@ -65,7 +65,7 @@ def test_td3_checkpoint_round_trip_and_controller(tmp_path):
     from auvctl.baselines.capf_td3.train import TD3Trainer
     from auvctl.world.scenarios import get_scenario
 
-    cfg = _tiny_td3()
+    cfg = _tiny_td3(env={})  # a policy for compare may not carry world settings
     tr = TD3Trainer(cfg, tmp_path / "t", log=lambda m: None)
     tr.train()
     assert tr.env_steps >= 600
