@@ -42,7 +42,8 @@ def assert_user_error(args, cwd, match=None):
         cwd=cwd,
     )
     assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    # warnings about the machine ("auvctl: no C compiler ...") may come before the error
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith("auvctl: ")]
     assert len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr and "error" in lines[0], p.stderr
     if match is not None:

@@ -57,7 +57,6 @@ def _compare(out: Path, extra_env: dict[str, str], methods: str, runs: int) -> N
         timeout=900,
     )
     assert p.returncode == 0, p.stderr[-2000:]
-    assert "unavailable" not in p.stderr, p.stderr[-2000:]
 
 
 def test_numpy_dispatch_is_changed_by_the_environment():

@@ -168,7 +168,7 @@ def test_controller_errors_become_outcomes():
     r = run_episode(_task("fake_controllers:make_raising"))
     assert r.row["outcome"] == "controller_error" and "solver exploded" in r.row["reason"]
     r = run_episode(_task("fake_controllers:make_nans"))
-    assert r.row["outcome"] == "controller_error" and "NaN" in r.row["reason"]
+    assert r.row["outcome"] == "controller_error" and "not finite" in r.row["reason"]
     r = run_episode(_task("fake_controllers:make_straight"))
     assert r.row["outcome"] in ("collision", "left_workspace", "timeout", "success")
 

@@ -7,6 +7,7 @@ import pytest
 from conftest import assert_user_error
 
 from auvctl.evaluation.compare import CompareSettings, run_compare
+from auvctl.evaluation.episodes import row_checksum
 from auvctl.evaluation.reproducibility import compare_episode_files
 from auvctl.evaluation.reproduction import (
     Episodes,
@@ -98,7 +99,8 @@ def test_expect_says_whether_episodes_were_reproduced(tmp_path):
     head = lines[0].strip().split(",")
     row = lines[1].rstrip("\n").split(",")
     i = head.index("rud_tv_deg")
-    row[i] = repr(float(row[i]) * (1 + 1e-12))  # a last-bits difference
+    row[i] = repr(float(row[i]) * (1 + 1e-12))  # a last-bits difference, re-signed
+    row[-1] = row_checksum(row[:-1])
     ref.write_text("".join([lines[0], ",".join(row) + "\n", *lines[2:]]))
     rep = compare_episode_files(got, ref)
     assert not rep.identical

@@ -29,6 +29,12 @@ def _random_batch(n, seed=0):
     return x, u, up, vc
 
 
+needs_cc = pytest.mark.skipif(
+    codegen.find_compiler() is None, reason="needs a C compiler (the compiled back end)"
+)
+
+
+@needs_cc
 def test_compiled_step_agrees_with_symbolic(model):
     x, u, up, vc = _random_batch(37)
     stepper = BatchStepper(model, backend="c")
@@ -39,6 +45,7 @@ def test_compiled_step_agrees_with_symbolic(model):
     assert np.all(st == STATUS_OK)
 
 
+@needs_cc
 @pytest.mark.parametrize("variant", ["simd", "scalar"])
 def test_both_codegen_variants_agree_with_symbolic(model, variant):
     lib, built = codegen.compile_library(model.sim_step, variant=variant)
@@ -52,6 +59,7 @@ def test_both_codegen_variants_agree_with_symbolic(model, variant):
     assert np.abs(xo - ref_x).max() < 1e-9
 
 
+@needs_cc
 def test_casadi_backend_agrees_with_compiled(model):
     x, u, up, vc = _random_batch(5)
     a = BatchStepper(model, backend="c")(x, u, up, vc, 0.1)
@@ -99,7 +107,7 @@ def test_nan_input_is_a_status_not_a_crash(model):
     assert np.all(st == STATUS_OK)
 
 
-@pytest.mark.parametrize("backend", ["c", "casadi"])
+@pytest.mark.parametrize("backend", [pytest.param("c", marks=needs_cc), "casadi"])
 def test_nan_current_is_flagged(model, backend):
     sim = Simulator(model, n=2, backend=backend)
     sim.reset(initial_state(u0=1.5))
@@ -116,7 +124,10 @@ def test_runaway_state_is_flagged(model):
 
 
 def test_falls_back_to_casadi_without_compiler(model, monkeypatch, fresh_cache, caplog):
+    import auvctl.sim.simulator as simulator_module
+
     monkeypatch.setattr(codegen, "find_compiler", lambda: None)
+    monkeypatch.setattr(simulator_module, "_WARNED", set())
     sim = Simulator(model)
     assert sim.backend == "casadi"
     assert "falling back" in caplog.text
@@ -125,6 +136,7 @@ def test_falls_back_to_casadi_without_compiler(model, monkeypatch, fresh_cache, 
     assert st[0] == STATUS_OK and x[0, 0] > 0.1
 
 
+@needs_cc
 def test_compiled_library_is_cached_by_content(model, fresh_cache):
     lib1, _ = codegen.compile_library(model.sim_step, variant="scalar")
     mtime = lib1.stat().st_mtime_ns

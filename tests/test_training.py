@@ -161,7 +161,8 @@ def test_ship_reevaluates_through_the_harness(tmp_path):
     from auvctl.evaluation.ship import reevaluate
 
     d = tmp_path / "ppo-seed0"
-    Trainer(_small(total_steps=256, method="ppo", env=TRIVIAL), d, log=lambda m: None).train()
+    # a policy compare can evaluate carries no world settings (auvctl.training.validate)
+    Trainer(_small(total_steps=256, method="ppo"), d, log=lambda m: None).train()
     rates = reevaluate("ppo", d / "policy", ["static"], 2, 1)
     assert set(rates) == {"static"} and rates["static"] in (0.0, 0.5, 1.0)
 

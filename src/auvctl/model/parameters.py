@@ -193,7 +193,7 @@ class UnknownParameterError(KeyError):
 
 
 #: parameters that only make physical sense above zero
-POSITIVE = ("W", "B", "m", "I_xx", "I_yy", "I_zz", "rho", "g", "delta_rate_max")
+POSITIVE = ("W", "B", "m", "I_xx", "I_yy", "I_zz", "rho", "g")
 
 
 def remus100_parameters(**overrides: float) -> Parameters:

@@ -456,15 +456,15 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
     generator) or ``"auto"`` (SIMD where it builds, else scalar; ``$AUVCTL_CODEGEN``
     overrides).  Returns (library path, variant built).
     """
-    cc = find_compiler()
-    if cc is None:
-        raise CompileError("no C compiler found (set CC or install gcc)")
     variant = os.environ.get("AUVCTL_CODEGEN", variant) if variant == "auto" else variant
     if variant not in VARIANTS:
         raise UserError(
             f"unknown code-generation variant {variant!r} (AUVCTL_CODEGEN): use simd, scalar, "
             "auto or off"
         )
+    cc = find_compiler()
+    if cc is None:
+        raise CompileError("no C compiler found (set CC or install gcc)")
     errors: list[str] = []
     for cand in ["simd", "scalar"] if variant == "auto" else [variant]:
         try:

@@ -35,6 +35,7 @@ from auvctl.sim.codegen import (
 )
 
 log = logging.getLogger(__name__)
+_WARNED: set[str] = set()  # fallback reasons already reported in this process
 
 
 @dataclass(frozen=True)
@@ -74,11 +75,13 @@ class BatchStepper:
             except (CompileError, OSError) as exc:
                 if backend == "c":
                     raise
-                log.warning(
-                    "auvctl: C code generation unavailable (%s); "
-                    "falling back to CasADi evaluation (slower)",
-                    exc,
-                )
+                if str(exc) not in _WARNED:  # once per process and reason
+                    _WARNED.add(str(exc))
+                    log.warning(
+                        "auvctl: C code generation unavailable (%s); "
+                        "falling back to CasADi evaluation (slower)",
+                        exc,
+                    )
         self.backend = "c" if self._c is not None else "casadi"
         self._maps: dict[int, ca.Function] = {}
 
