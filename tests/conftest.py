@@ -42,8 +42,12 @@ def assert_user_error(args, cwd, match=None):
         cwd=cwd,
     )
     assert p.returncode == 2, p.stderr
+
     # warnings about the machine ("auvctl: no C compiler ...") may come before the error
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not ln.startswith("auvctl: ")]
+    def warning(ln: str) -> bool:
+        return ln.startswith("auvctl: ") and not ln.startswith("auvctl: error")
+
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and not warning(ln)]
     assert len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr and "error" in lines[0], p.stderr
     if match is not None:
