@@ -5,9 +5,13 @@ Written by ``auvctl report DIR`` into ``DIR/reproduction.md``; ``auvctl report D
 README's table is always the one the code produced from the committed ``episodes.csv``.
 
 Every claim is decided by a paired test on the same episodes (common random numbers):
-exact McNemar on success, Wilcoxon signed-rank on the episodes both methods completed,
-two-sided, at ``ALPHA``.  A claim that needs several comparisons holds only if every one
-does; a claim about a method that was not run is "not tested".
+exact McNemar on success (direction: which method succeeded alone more often), Wilcoxon
+signed-rank on the episodes both methods completed (direction: the sign of the
+Hodges-Lehmann shift, the location estimate of that test), two-sided, at ``ALPHA``.  A
+claim that needs several comparisons holds only if every one does, and the evidence counts
+the significant comparisons in each direction; a claim about a method that was not run is
+"not tested".  Success claims are decided pooled over the scenarios and reported per
+scenario too.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from auvctl.evaluation import paper
-from auvctl.evaluation.stats import mcnemar_exact, wilcoxon_p
+from auvctl.evaluation.stats import hodges_lehmann, mcnemar_exact, wilcoxon_p
 
 ALPHA = 0.05
 START = "<!-- reproduction:start (written by `auvctl report results --readme README.md`) -->"
@@ -68,7 +72,18 @@ def _p(p: float) -> str:
     return "nan" if math.isnan(p) else f"{p:.2g}"
 
 
-def _better_success(ep: Episodes, a: str, b: str, scenarios: list[str]) -> tuple[bool, str]:
+@dataclass(frozen=True)
+class Check:
+    """One paired comparison: significant in the claim's favour (``ok``), significant the
+    other way (``against``), and its evidence."""
+
+    ok: bool
+    against: bool
+    text: str
+    label: str = ""  # e.g. "high-speed vs RMPC"
+
+
+def _better_success(ep: Episodes, a: str, b: str, scenarios: list[str]) -> Check:
     """Is ``a``'s success rate higher than ``b``'s over the pooled paired episodes?"""
     sa, sb = [], []
     for s in scenarios:
@@ -77,26 +92,31 @@ def _better_success(ep: Episodes, a: str, b: str, scenarios: list[str]) -> tuple
         sb.append(ep.success(b, s, runs))
     xa, xb = np.concatenate(sa), np.concatenate(sb)
     p = mcnemar_exact(xa, xb)
-    ok = bool(xa.mean() > xb.mean() and p < ALPHA)
+    only_a, only_b = int(np.sum(xa & ~xb)), int(np.sum(xb & ~xa))  # McNemar's discordant pairs
     txt = (
         f"{paper.LABELS.get(a, a)} {100 * xa.mean():.0f} % vs {paper.LABELS.get(b, b)} "
-        f"{100 * xb.mean():.0f} % over {len(xa)} paired episodes, McNemar p = {_p(p)}"
+        f"{100 * xb.mean():.0f} % over {len(xa)} paired episodes ({only_a} vs {only_b} "
+        f"successes alone), McNemar p = {_p(p)}"
     )
-    return ok, txt
+    label = f"{'/'.join(scenarios)} vs {paper.LABELS.get(b, b)}"
+    return Check(only_a > only_b and p < ALPHA, only_b > only_a and p < ALPHA, txt, label)
 
 
-def _smaller_metric(ep: Episodes, a: str, b: str, scen: str, key: str) -> tuple[bool, str]:
-    """Is ``a``'s ``key`` smaller than ``b``'s on the episodes both completed?"""
+def _smaller_metric(ep: Episodes, a: str, b: str, scen: str, key: str) -> Check:
+    """Is ``a``'s ``key`` smaller than ``b``'s on the episodes both completed?  The
+    direction is the sign of the Hodges-Lehmann shift of ``b - a``."""
     runs = ep.runs(a, b, scen)
     both = ep.success(a, scen, runs) & ep.success(b, scen, runs)
     xa = ep.metric(a, scen, runs, key)[both]
     xb = ep.metric(b, scen, runs, key)[both]
     if xa.size < 2:
-        return False, f"{scen} vs {paper.LABELS.get(b, b)}: {xa.size} common successes"
+        return Check(False, False, f"{scen} vs {paper.LABELS.get(b, b)}: {xa.size} common "
+                     "successes")  # fmt: skip
     p = wilcoxon_p(xa, xb)
-    d = float(np.mean(xb - xa))
-    ok = bool(d > 0 and p < ALPHA)
-    return ok, f"{scen} vs {paper.LABELS.get(b, b)}: {d:+.1f} (n = {xa.size}, p = {_p(p)})"
+    d = hodges_lehmann(xb - xa)
+    label = f"{scen} vs {paper.LABELS.get(b, b)}"
+    txt = f"{label}: {d:+.1f} (n = {xa.size}, p = {_p(p)})"
+    return Check(bool(d > 0 and p < ALPHA), bool(d < 0 and p < ALPHA), txt, label)
 
 
 def _need(ep: Episodes, *methods: str) -> str | None:
@@ -104,10 +124,15 @@ def _need(ep: Episodes, *methods: str) -> str | None:
     return f"not run: {', '.join(missing)}" if missing else None
 
 
-def _all_of(checks: list[tuple[bool, str]], what: str) -> Verdict:
-    ok = [c[0] for c in checks]
-    lines = "; ".join(c[1] for c in checks)
-    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} {what}: {lines}")
+def _all_of(checks: list[Check], what: str) -> Verdict:
+    """Holds if every comparison is significant in the claim's favour; the evidence counts
+    both directions and says which comparisons went against the claim."""
+    ok = [c.ok for c in checks]
+    against = [c.label for c in checks if c.against]
+    other = f", {len(against)} significant against it ({'; '.join(against)})" if against else (
+        ", none significant against it")  # fmt: skip
+    lines = "; ".join(c.text for c in checks)
+    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} {what} in HDAO's favour{other}: {lines}")
 
 
 def claim_hdao_always_avoids(ep: Episodes) -> Verdict:
@@ -136,7 +161,7 @@ def _metric_claim(ep: Episodes, others: tuple[str, ...], key: str) -> Verdict:
     if not present:
         return Verdict(None, f"not run: {', '.join(others)}")
     checks = [_smaller_metric(ep, "hdao", m, s, key) for s in ep.scenarios for m in present]
-    return _all_of(checks, "paired comparisons significant (mean difference other - HDAO)")
+    return _all_of(checks, "paired comparisons significant (Hodges-Lehmann shift other - HDAO)")
 
 
 def claim_smallest_rudder(ep: Episodes) -> Verdict:
@@ -153,8 +178,14 @@ def _beats(other: str) -> Callable[[Episodes], Verdict]:
     def check(ep: Episodes) -> Verdict:
         if (miss := _need(ep, "hdao", other)) is not None:
             return Verdict(None, miss)
-        ok, txt = _better_success(ep, "hdao", other, ep.scenarios)
-        return Verdict(ok, txt)
+        pooled = _better_success(ep, "hdao", other, ep.scenarios)
+        per = [_better_success(ep, "hdao", other, [s]) for s in ep.scenarios]
+        each = "; ".join(
+            f"{s}: {'significant' if c.ok else 'against' if c.against else 'not significant'} "
+            f"(p = {c.text.rsplit('= ', 1)[1]})"
+            for s, c in zip(ep.scenarios, per, strict=True)
+        )
+        return Verdict(pooled.ok, f"pooled: {pooled.text}; per scenario: {each}")
 
     return check
 
@@ -203,7 +234,8 @@ def reproduction_markdown(
         "and method (the same episodes for every method).  Ours: Avoid % [Wilson 95 % "
         "interval]; Time, MinDis (closest surface clearance) and Rud (total rudder variation) "
         "as mean [bootstrap 95 % interval] over successful runs; MinDis '-' where the method "
-        "collided at least once, as the paper writes it.  Paper: mean ± std.",
+        "collided at least once, as the paper writes it, with the mean over its successful runs "
+        "beside it.  Paper: mean ± std.",
         "",
         "| table | scenario | method | Avoid % paper | Avoid % ours | Time s paper | Time s ours "
         "| MinDis m paper | MinDis m ours | Rud deg paper | Rud deg ours |",
@@ -219,7 +251,9 @@ def reproduction_markdown(
                 if r is None:
                     ours = ["not run"] * 4
                 else:
-                    md_ours = "-" if r["collisions"] else _ci(r, "min_dis_m", 2)
+                    md_ours = _ci(r, "min_dis_m", 2)
+                    if r["collisions"]:  # the paper's rule, with what it hides beside it
+                        md_ours = f"- ({md_ours} over successes)" if md_ours != "-" else "-"
                     ours = [
                         f"{r['avoid_pct']:.0f} [{r['avoid_lo']:.0f}, {r['avoid_hi']:.0f}]",
                         _ci(r, "time_s", 1),
@@ -240,7 +274,33 @@ def reproduction_markdown(
     ]
     for claim, where, v in evaluate_claims(rows):
         md.append(f"| {claim} | {where} | **{v.word}** | {v.evidence} |")
+    md += ["", *failure_breakdown(rows)]
     return "\n".join(md) + "\n"
+
+
+#: episode outcomes other than success, in the order the breakdown lists them
+FAILURES = ("collision", "left_workspace", "timeout", "numerical_failure", "invalid_current",
+            "controller_error")  # fmt: skip
+
+
+def failure_breakdown(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown lines: every method's failures by kind, per scenario (static / low / high)."""
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    scen = [s for s in SCENARIO_ORDER if any(r["scenario"] == s for r in rows)]
+    out = [
+        f"How the runs that did not succeed ended ({' / '.join(scen)}; all scenarios):",
+        "",
+        "| method | " + " | ".join(f.replace("_", " ") for f in FAILURES) + " |",
+        "|---|" + "---|" * len(FAILURES),
+    ]
+    for m in methods:
+        cells = []
+        for f in FAILURES:
+            per = [sum(r["method"] == m and r["scenario"] == s and r["outcome"] == f
+                       for r in rows) for s in scen]  # fmt: skip
+            cells.append(f"{' / '.join(map(str, per))}; {sum(per)}")
+        out.append(f"| {paper.LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+    return out
 
 
 def _command(meta: dict[str, Any]) -> str:

@@ -68,3 +68,14 @@ def paired_bootstrap_ci(
         return (math.nan, math.nan, math.nan)
     lo, hi = bootstrap_mean_ci(d, seed=seed, n_boot=n_boot, level=level)
     return (float(d.mean()), lo, hi)
+
+
+def hodges_lehmann(d: np.ndarray) -> float:
+    """Hodges-Lehmann estimate of the location of paired differences ``d``: the median of
+    all Walsh averages (d_i + d_j) / 2, i <= j; the shift the Wilcoxon signed-rank test
+    tests (its sign is the direction the test found)."""
+    d = np.asarray(d, dtype=float)
+    if d.size == 0:
+        return math.nan
+    i, j = np.triu_indices(d.size)
+    return float(np.median((d[i] + d[j]) / 2.0))

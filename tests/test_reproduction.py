@@ -146,3 +146,31 @@ def test_held_out_condition_changes_the_worlds(tmp_path):
     assert meta["scenarios"]["static"]["obstacles"]["count"] == [10, 12]
     assert_user_error([*args, "--condition", "storm", "--out", str(tmp_path / "x")], tmp_path,
                       match="unknown --condition")  # fmt: skip
+
+
+def test_a_metric_claim_takes_its_direction_from_the_test_statistic():
+    """Wilcoxon's direction is the Hodges-Lehmann shift, not the mean: HDAO faster in most
+    pairs but slower on average (one long outlier) counts as HDAO faster."""
+    from auvctl.evaluation.reproduction import _smaller_metric
+
+    rows = []
+    for i in range(40):
+        t_hdao = 50.0 + (200.0 if i == 0 else 0.0)  # one very slow run
+        for m, t in (("hdao", t_hdao), ("rmpc", 51.0 + 0.01 * i)):
+            rows.append({"method": m, "scenario": "static", "run": i, "success": 1, "time_s": t})
+    c = _smaller_metric(Episodes(rows), "hdao", "rmpc", "static", "time_s")
+    assert c.ok and not c.against and "static vs RMPC: +1." in c.text, c.text
+
+
+def test_claims_count_significant_comparisons_in_both_directions():
+    from auvctl.evaluation.reproduction import claim_only_hdao_at_high_speed
+
+    rows = []
+    for i in range(100):
+        for m, ok in (("hdao", i >= 9), ("rmpc", True), ("capf-td3", i % 2 == 0 or i >= 9)):
+            rows.append({"method": m, "scenario": "high-speed", "run": i, "success": int(ok)})
+    v = claim_only_hdao_at_high_speed(Episodes(rows))
+    assert v.holds is False
+    assert "0 of 2 comparisons significant in HDAO's favour, 1 significant against it" in (
+        v.evidence
+    ), v.evidence
