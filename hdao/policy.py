@@ -15,8 +15,6 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auvctl.control.base import Controller
-from auvctl.env.config import make_config
-from auvctl.env.engine import observation_size
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import MODES
 from auvctl.kernels import njit
@@ -38,6 +36,7 @@ from auvctl.training.validate import (
     policy_env,
     policy_identity,
     policy_meta,
+    policy_observation_size,
 )
 
 
@@ -109,7 +108,7 @@ class PolicyController(Controller):
         self.env_overrides = policy_env(self.config.env, where)
         check_count(self.config.action_repeat, "meta.config.action_repeat", where, 1, 100)
         obs_dim = int(meta["obs_dim"])
-        expected = observation_size(make_config(**self.env_overrides).observation.k_nearest)
+        expected = policy_observation_size(self.env_overrides, where)
         if obs_dim != expected:
             raise CheckpointError(
                 f"{where}: meta.obs_dim is {obs_dim} (expected {expected}, the observation of "
@@ -118,7 +117,12 @@ class PolicyController(Controller):
         self.weights_sha256 = policy_identity(side)  # tensors + sidecar: in compare's hashes
         self.meta = meta
         check_rms(tensors, obs_dim, where)
-        self._load(tensors, obs_dim, where)
+        try:
+            self._load(tensors, obs_dim, where)
+        except (TypeError, ValueError) as exc:  # settings of the wrong type in the sidecar
+            if isinstance(exc, CheckpointError):
+                raise
+            raise CheckpointError(f"{where}: meta.config has an unusable value ({exc})") from None
         self._k = 0
         self._a = np.zeros(3)
 

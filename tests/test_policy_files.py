@@ -95,6 +95,12 @@ CASES = {
     ),
     "missing_tensor": ({"tensors": lambda t: t.pop("actor.mean.bias")}, ["actor.mean.bias"]),
     "bad_config": ({"meta": lambda m: m.update(config=[])}, ["no meta.config"]),
+    "bad_risk": ({"meta": lambda m: m["config"].update(env={"risk": "bogus"})}, ["not usable"]),
+    "bad_hidden": ({"meta": lambda m: m["config"].update(actor_hidden="abc")}, ["actor_hidden"]),
+    "bad_observation": (
+        {"meta": lambda m: m["config"].update(env={"observation": {"k_nearest": "x"}})},
+        ["not usable"],
+    ),
 }
 
 

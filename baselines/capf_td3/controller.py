@@ -10,8 +10,6 @@ import numpy as np
 from auvctl.baselines.capf_td3.train import TD3Config
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, CorrectionLayer
 from auvctl.control.base import Controller
-from auvctl.env.config import make_config
-from auvctl.env.engine import observation_size
 from auvctl.training.checkpoint import CheckpointError, load_checkpoint
 from auvctl.training.inference import NumpyMLP
 from auvctl.training.validate import (
@@ -21,6 +19,7 @@ from auvctl.training.validate import (
     policy_env,
     policy_identity,
     policy_meta,
+    policy_observation_size,
 )
 from auvctl.world.scenarios import get_scenario
 
@@ -44,7 +43,7 @@ class CAPFTD3Controller(Controller):
         self.env_overrides = policy_env(self.config.env, where)  # never the world
         self.weights_sha256 = policy_identity(side)  # tensors + sidecar: in compare's hashes
         hidden = as_list(self.config.hidden, "meta.config.hidden", where)
-        n_in = observation_size(make_config(**self.env_overrides).observation.k_nearest)
+        n_in = policy_observation_size(self.env_overrides, where)
         if int(meta["obs_dim"]) != n_in + CAPFTD3Env.N_EXTRA:
             raise CheckpointError(
                 f"{where}: meta.obs_dim is {meta['obs_dim']} (expected "

@@ -64,6 +64,17 @@ def policy_env(env: Any, where: str) -> dict[str, Any]:
     return dict(env)
 
 
+def policy_observation_size(env: dict[str, Any], where: str) -> int:
+    """The observation length of the environment a policy's settings describe."""
+    from auvctl.env.config import make_config
+    from auvctl.env.engine import observation_size
+
+    try:
+        return observation_size(make_config(**env).observation.k_nearest)
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"{where}: meta.config.env is not usable ({exc})") from None
+
+
 def check_count(value: Any, name: str, where: str, lo: int = 1, hi: int = 10_000) -> int:
     """An integer setting within [lo, hi]."""
     if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
