@@ -108,6 +108,7 @@ def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any],
     for method in methods:
         r = _bench_ppo_family(method, updates)
         res[method] = r
+        res[f"{method}_env_steps_per_s"] = r["env_steps_per_s"]  # the headline figures
         extra = f", low level alone {r['low_level_us']:.1f} us" if "low_level_us" in r else ""
         lines.append(
             f"  {method}: {r['env_steps_per_s']:,.0f} env-steps/s with updates "

@@ -145,6 +145,8 @@ def test_bench_train_json():
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
     assert data["ppo"]["env_steps_per_s"] > 0 and data["ppo"]["decision_us"] > 0
+    assert data["ppo_env_steps_per_s"] == data["ppo"]["env_steps_per_s"]
+    assert data["hdao_env_steps_per_s"] > 0
 
 
 SIM = ["simulate", "--thrust", "3", "--rudder", "0", "--stern", "0", "--duration", "10"]
