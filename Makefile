@@ -52,7 +52,9 @@ heldout: setup
 	done
 
 # the committed results: main comparison, held-out runs, Fig. 5 curves, README tables
+# (results/ is made anew: a folder made by other code is never resumed into)
 results: setup
+	rm -rf results
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out results --no-progress
 	$(MAKE) heldout HELDOUT_OUT=results/heldout
 	$(VENV)/bin/auvctl plot curves models/hdao/curves/seed* --out results/fig5_curves_hdao.png
