@@ -10,9 +10,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from auvctl.hdao.config import METHOD_CONFIGS
+from auvctl.errors import UserError
+from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.policy import HDAOController, PolicyController
 from auvctl.hdao.trainer import Trainer
+from auvctl.training.runlog import parse_sets, with_overrides
 
 
 def _latency(fn: Callable[[], Any], n: int = 2000) -> float:
@@ -23,8 +25,11 @@ def _latency(fn: Callable[[], Any], n: int = 2000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def _bench_ppo_family(method: str, updates: int) -> dict[str, Any]:
-    cfg = dataclasses.replace(METHOD_CONFIGS[method], eval_every=10**9, checkpoint_every=10**9)
+def _bench_ppo_family(
+    method: str, updates: int, overrides: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    cfg = TrainConfig.from_dict(with_overrides(METHOD_CONFIGS[method].as_dict(), overrides))
+    cfg = dataclasses.replace(cfg, eval_every=10**9, checkpoint_every=10**9)
     with tempfile.TemporaryDirectory() as tmp:
         tr = Trainer(cfg, Path(tmp), log=lambda m: None)
         tr.collect()  # warm-up
@@ -100,13 +105,18 @@ def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any],
     updates = 1 if quick else 4
     methods = ["ppo", "hdao"] if quick else list(METHOD_CONFIGS)
     res: dict[str, Any] = {}
-    cfg = METHOD_CONFIGS["ppo"]
+    overrides = parse_sets(list(getattr(args, "set", None) or []))
+    try:
+        cfg = TrainConfig.from_dict(with_overrides(METHOD_CONFIGS["ppo"].as_dict(), overrides))
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"--set: {exc}") from None
     lines = [
-        f"auvctl bench train  (rollout {cfg.rollout}, batch {cfg.batch_size}, "
-        f"{cfg.epochs} epochs, a decision every {cfg.action_repeat} steps, 1 thread)"
+        f"auvctl bench train  ({cfg.n_envs} environments, rollout {cfg.rollout}, batch "
+        f"{cfg.batch_size}, {cfg.epochs} epochs, a decision every {cfg.action_repeat} steps, "
+        "1 thread)"
     ]
     for method in methods:
-        r = _bench_ppo_family(method, updates)
+        r = _bench_ppo_family(method, updates, overrides)
         res[method] = r
         res[f"{method}_env_steps_per_s"] = r["env_steps_per_s"]  # the headline figures
         extra = f", low level alone {r['low_level_us']:.1f} us" if "low_level_us" in r else ""

@@ -193,3 +193,7 @@ def test_scenario_time_limit_must_be_positive():
 
     with pytest.raises(ValueError, match="time_limit must be a positive number"):
         make_config("static", time_limit=-1)
+
+
+def test_bench_train_refuses_an_unknown_setting(tmp_path):
+    assert_user_error(["bench", "train", "--set", "nope=1"], tmp_path, match="unknown training")

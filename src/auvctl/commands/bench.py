@@ -28,6 +28,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("target", help=f"what to measure: {', '.join(TARGETS)}")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    sp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="bench train: a training setting of the PPO family (as auvctl train --set)",
+    )
     return run
 
 

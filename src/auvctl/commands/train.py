@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from auvctl.errors import UserError
+from auvctl.training.runlog import parse_sets
 
 #: method -> "module:function" building its trainer (method, seed, scenarios, steps, out, log)
 TRAINERS: dict[str, str] = {
@@ -80,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         )
     module, func = TRAINERS[args.method].split(":")
     build = getattr(importlib.import_module(module), func)
-    overrides = _parse_sets(args.set)
+    overrides = parse_sets(args.set)
     try:
         trainer = build(
             args.method,
@@ -111,16 +110,3 @@ def run(args: argparse.Namespace) -> int:
         f"policy in {out}/policy.json, curves in {out}/train.csv and {out}/eval.csv"
     )
     return 0
-
-
-def _parse_sets(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise UserError(f"--set {item!r}: expected KEY=VALUE")
-        try:
-            out[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key.strip()] = value
-    return out

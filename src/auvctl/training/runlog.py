@@ -9,6 +9,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from auvctl.errors import UserError
+
 #: eval.csv: one row per periodic evaluation and scenario (train-eval seeds)
 EVAL_COLUMNS = (
     "update",
@@ -45,3 +47,17 @@ def with_overrides(base: dict[str, Any], overrides: dict[str, Any] | None) -> di
     if unknown:
         raise TypeError(f"unknown training setting {unknown[0]!r}")
     return {**base, **(overrides or {})}
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` strings (VALUE as JSON, else a string) -> overrides."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.strip()] = value
+    return out
