@@ -18,7 +18,7 @@ from auvctl.control.base import Controller
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import MODES
 from auvctl.kernels import njit
-from auvctl.training.checkpoint import CheckpointError, load_checkpoint
+from auvctl.training.checkpoint import CheckpointError
 from auvctl.training.inference import (
     NumpyMLP,
     ObservationNormaliser,
@@ -33,9 +33,9 @@ from auvctl.training.validate import (
     check_layers,
     check_mlp,
     check_rms,
+    open_policy,
     policy_env,
     policy_identity,
-    policy_meta,
     policy_observation_size,
 )
 
@@ -96,14 +96,7 @@ class PolicyController(Controller):
     needs_weights: ClassVar[bool] = True
 
     def __init__(self, weights: str | Path) -> None:
-        tensors, side = load_checkpoint(weights)
-        where = f"{Path(weights).with_suffix('')}.json"
-        meta = policy_meta(side, where)
-        try:
-            self.config = TrainConfig.from_dict(meta["config"])
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            msg = f"{where}: meta.config is not a training configuration ({exc})"
-            raise CheckpointError(msg) from None
+        tensors, side, meta, self.config, where = open_policy(weights, TrainConfig)
         # the observation it was trained on; never the world (auvctl.training.validate)
         self.env_overrides = policy_env(self.config.env, where)
         check_count(self.config.action_repeat, "meta.config.action_repeat", where, 1, 100)

@@ -10,15 +10,15 @@ import numpy as np
 from auvctl.baselines.capf_td3.train import TD3Config
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, CorrectionLayer
 from auvctl.control.base import Controller
-from auvctl.training.checkpoint import CheckpointError, load_checkpoint
+from auvctl.training.checkpoint import CheckpointError
 from auvctl.training.inference import NumpyMLP
 from auvctl.training.validate import (
     as_list,
     check_count,
     check_mlp,
+    open_policy,
     policy_env,
     policy_identity,
-    policy_meta,
     policy_observation_size,
 )
 from auvctl.world.scenarios import get_scenario
@@ -32,14 +32,7 @@ class CAPFTD3Controller(Controller):
     needs_weights: ClassVar[bool] = True
 
     def __init__(self, weights: str | Path) -> None:
-        tensors, side = load_checkpoint(weights)
-        where = f"{Path(weights).with_suffix('')}.json"
-        meta = policy_meta(side, where)
-        try:
-            self.config = TD3Config.from_dict(meta["config"])
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            msg = f"{where}: meta.config is not a TD3 configuration ({exc})"
-            raise CheckpointError(msg) from None
+        tensors, side, meta, self.config, where = open_policy(weights, TD3Config)
         self.env_overrides = policy_env(self.config.env, where)  # never the world
         self.weights_sha256 = policy_identity(side)  # tensors + sidecar: in compare's hashes
         hidden = as_list(self.config.hidden, "meta.config.hidden", where)

@@ -40,6 +40,25 @@ def policy_identity(sidecar: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def open_policy(weights: Any, config_cls: Any) -> tuple[dict[str, np.ndarray], dict[str, Any],
+                                                        dict[str, Any], Any, str]:  # fmt: skip
+    """Load a policy file: (tensors, sidecar, meta, configuration as ``config_cls``, the
+    sidecar's path for messages); every defect is one CheckpointError line."""
+    from pathlib import Path
+
+    from auvctl.training.checkpoint import load_checkpoint
+
+    tensors, side = load_checkpoint(weights)
+    where = f"{Path(weights).with_suffix('')}.json"
+    meta = policy_meta(side, where)
+    try:
+        config = config_cls.from_dict(meta["config"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        msg = f"{where}: meta.config is not a {config_cls.__name__} ({exc})"
+        raise CheckpointError(msg) from None
+    return tensors, side, meta, config, where
+
+
 def policy_meta(sidecar: dict[str, Any], where: str) -> dict[str, Any]:
     """The sidecar's ``meta`` with a mapping ``config`` and a positive integer ``obs_dim``."""
     meta = sidecar.get("meta")
