@@ -112,9 +112,9 @@ class PolicyController(Controller):
         check_rms(tensors, obs_dim, where)
         try:
             self._load(tensors, obs_dim, where)
+        except CheckpointError:
+            raise
         except (TypeError, ValueError) as exc:  # settings of the wrong type in the sidecar
-            if isinstance(exc, CheckpointError):
-                raise
             raise CheckpointError(f"{where}: meta.config has an unusable value ({exc})") from None
         self._k = 0
         self._a = np.zeros(3)

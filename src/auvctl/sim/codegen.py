@@ -442,11 +442,14 @@ def _sources(fn: ca.Function, cand: str) -> tuple[str, tuple[str, ...], tuple[st
         raise CompileError(str(exc)) from None
 
 
+def _marker(name: str, cand: str, src: str, flags: tuple[str, ...], libs: tuple[str, ...]) -> Path:
+    key = hashlib.sha256(f"{cand}|{src}|{flags}|{libs}|{find_compiler()}".encode()).hexdigest()
+    return build_dir() / f"{name}_{cand}_{key[:20]}.failed"
+
+
 def failure_marker(fn: ca.Function, cand: str) -> Path:
     """Where a failed build of variant ``cand`` of ``fn`` is remembered."""
-    src, flags, libs = _sources(fn, cand)
-    key = hashlib.sha256(f"{cand}|{src}|{flags}|{libs}|{find_compiler()}".encode()).hexdigest()
-    return build_dir() / f"{fn.name()}_{cand}_{key[:20]}.failed"
+    return _marker(fn.name(), cand, *_sources(fn, cand))
 
 
 def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
@@ -473,7 +476,7 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
             errors.append(f"{cand}: {exc}")
             continue
         stem = f"{fn.name()}_{cand}"
-        marker = failure_marker(fn, cand)
+        marker = _marker(fn.name(), cand, src, flags, libs)  # the sources made once
         key = marker.stem.rsplit("_", 1)[1]
         if variant == "auto":
             before = _failed_before(marker, key)
