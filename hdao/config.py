@@ -96,11 +96,13 @@ class TrainConfig:
 #: settings every method shares; where they depart from the paper's Tables 1-2 (learning
 #: rates 1e-4 / 2.5e-4, batch 64, rollout 1024, a decision every 0.1 s) the reason and
 #: the evidence are in docs/training.md: at the paper's settings no run here learned the
-#: task within a session's budget.
+#: task within a session's budget.  Massively parallel PPO (384 environments, 32
+#: decisions each per update, minibatch 1,024, 5 epochs): docs/training.md.
 BASE = TrainConfig(
-    envs_per_scenario=4,
-    rollout=3072,
-    batch_size=256,
+    envs_per_scenario=128,
+    rollout=12288,
+    batch_size=1024,
+    epochs=5,
     lr_actor=3e-4,
     lr_critic=3e-4,
     lr_high_actor=3e-4,
@@ -109,8 +111,8 @@ BASE = TrainConfig(
     log_std_init=-0.5,
     action_repeat=5,
     total_steps=10_000_000,
-    eval_every=5,
-    checkpoint_every=5,
+    eval_every=10,
+    checkpoint_every=10,
 )
 
 #: HDAO's own settings: the hierarchy (a macro step is 10 decisions = 5 s) and curiosity
