@@ -6,13 +6,26 @@
   fixed while the vehicle moves, so the remaining subgoal is ``g' = s + g - s'`` (HIRO's
   transition on the position dimensions only).
 * The "right" mode (for R_root) is read from the environment's own risk term.
-* :func:`smdp_gae`: generalised advantage estimation where one transition spans ``tau``
-  environment steps (discount ``gamma ** tau``); with ``tau = 1`` it is ordinary GAE.
+* :func:`smdp_gae` (:mod:`auvctl.training.buffers`): generalised advantage estimation
+  where one transition spans ``tau`` environment steps (discount ``gamma ** tau``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from auvctl.training.buffers import smdp_gae
+
+__all__ = [
+    "MODES",
+    "MODE_WEIGHTS",
+    "low_level_reward",
+    "remaining_subgoal",
+    "right_mode",
+    "smdp_gae",
+    "subgoal_context",
+    "subgoal_target",
+]
 
 #: the high level's modes (paper: navigate, avoid, both)
 MODES = ("navigate", "avoid", "both")
@@ -91,34 +104,3 @@ def low_level_reward(
         + terms["terminal"]
         - lambda_subgoal * np.asarray(subgoal_distance)
     )
-
-
-def smdp_gae(
-    rewards: np.ndarray,
-    values: np.ndarray,
-    next_values: np.ndarray,
-    discounts: np.ndarray,
-    terminal: np.ndarray,
-    chain: np.ndarray,
-    lam: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """GAE over one environment's sequence of (macro) transitions, oldest first (arrays
-    (K,) or, for K steps of N environments in lockstep, (K, N)).
-
-    Transition k earns ``rewards[k]`` (already the discounted sum over its ``tau_k`` steps),
-    starts in a state of value ``values[k]`` and ends in one of value ``next_values[k]``;
-    ``discounts[k] = gamma ** tau_k``.  ``terminal[k]``: the episode ended there (no
-    bootstrap).  ``chain[k]``: transition k+1 continues from where k ended (False at
-    episode ends, truncations and the last transition), so advantages do not leak across.
-
-    ``delta_k = R_k + gamma^tau_k (1 - terminal_k) V'_k - V_k``,
-    ``A_k = delta_k + lam gamma^tau_k chain_k A_{k+1}``.  Returns (advantages, returns).
-    """
-    r = np.asarray(rewards, dtype=np.float64)
-    adv = np.zeros_like(r)
-    a_next = np.zeros(r.shape[1:])
-    for k in range(r.shape[0] - 1, -1, -1):
-        delta = r[k] + discounts[k] * (1.0 - terminal[k]) * next_values[k] - values[k]
-        a_next = delta + lam * discounts[k] * chain[k] * a_next
-        adv[k] = a_next
-    return adv, adv + np.asarray(values, dtype=np.float64)

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from auvctl.env.config import make_config
+from auvctl.hdao.agent import HierState
 from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.hierarchy import (
     AVOID,
@@ -141,7 +142,11 @@ def test_hierarchical_resume_equals_an_uninterrupted_run(tmp_path):
     c = Trainer(cfg, tmp_path / "b", log=lambda m: None)
     c.load()
     c.train()
-    for mod_a, mod_c in ((a.actor, c.actor), (a.actor_h, c.actor_h), (a.critic_h, c.critic_h)):
+    for mod_a, mod_c in (
+        (a.agent.actor, c.agent.actor),
+        (a.agent.actor_h, c.agent.actor_h),
+        (a.agent.critic_h, c.agent.critic_h),
+    ):
         for (ka, va), (kc, vc) in zip(
             mod_a.state_dict().items(), mod_c.state_dict().items(), strict=True
         ):
@@ -167,20 +172,21 @@ def test_hdao_controller_reproduces_the_trainer(tmp_path):
     core.reset_env(0, 123)
     core.reset_env(1, 124)
     core.refresh()
-    state = tr.new_policy_state(core.n)
+    state = HierState.new(core.n)
     ctrl.reset(0, {})
     plain = HDAOController(tmp_path / "p" / "policy")  # the numpy path of the same decision
     plain.low._kernel = plain.high._kernel = False
     plain.reset(0, {})
     for _ in range(30):
-        a = tr.act_deterministic(core, state)
+        a = tr.agent.act_deterministic(core.observe(), core.sim.x, core.goal, state)
         obs, world = core.observe()[0], core.world_state(0)
         b = ctrl.decide(obs, world)
         assert np.allclose(np.clip(a[0], -1, 1), b, atol=1e-5)
         assert np.allclose(plain.decide(obs, world), b, atol=1e-5)
         assert (plain.mode, plain._macro) == (ctrl.mode, ctrl._macro)
         core.step(a)
-        tr.after_step(core, state)
+        over, _ = tr.agent.advance(state, core.sim.x[:, :3])
+        state.need |= over
 
 
 def test_a_short_hierarchical_training_improves_on_an_easy_task(tmp_path):

@@ -42,7 +42,7 @@ def test_resume_equals_an_uninterrupted_run(tmp_path):
     assert c.step == b.step == 512
     c.train()
     for (ka, va), (kc, vc) in zip(
-        a.actor.state_dict().items(), c.actor.state_dict().items(), strict=True
+        a.agent.actor.state_dict().items(), c.agent.actor.state_dict().items(), strict=True
     ):
         assert ka == kc and torch.equal(va, vc), ka
     assert (tmp_path / "a" / "train.csv").read_text().splitlines()[-1].split(",")[1] == "1024"
@@ -54,8 +54,8 @@ def test_exported_policy_acts_like_the_actor(tmp_path):
     ctrl = PolicyController(tmp_path / "p" / "policy")
     obs = tr.cores[0].observe()[0]
     with torch.no_grad():
-        norm = torch.from_numpy(tr.rms.normalise(obs.astype(np.float64)).astype(np.float32))
-        ref = tr.actor(norm[None])[0][0].clamp(-1, 1).numpy()
+        norm = torch.from_numpy(tr.agent.rms.normalise(obs.astype(np.float64)).astype(np.float32))
+        ref = tr.agent.actor(norm[None])[0][0].clamp(-1, 1).numpy()
     assert np.allclose(ctrl.act(obs, {}), ref, atol=1e-5)
     assert ctrl.env_overrides == {}
 

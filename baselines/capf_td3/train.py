@@ -17,7 +17,6 @@ the periodic deterministic evaluation ``"train-eval"``: never ``compare``'s seed
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,18 +29,9 @@ import torch
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, WrapperConfig
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.seeds import episode_seed
-from auvctl.training.checkpoint import (
-    flatten_state,
-    load_checkpoint,
-    save_checkpoint,
-    unflatten_state,
-)
-from auvctl.training.runlog import (
-    EVAL_COLUMNS,
-    append_row,
-    resume_identity,
-    with_overrides,
-)
+from auvctl.training.base import TrainerBase
+from auvctl.training.checkpoint import flatten_state, unflatten_state
+from auvctl.training.runlog import with_overrides
 
 TRAIN_COLUMNS = (
     "update",
@@ -124,17 +114,20 @@ def make_env(cfg: TD3Config, scenario: str, seeds: Any = None) -> CAPFTD3Env:
     return CAPFTD3Env(AUVAvoidEnv(scenario=scenario, **cfg.env), cfg.wrapper, seeds)
 
 
-class TD3Trainer:
-    """C-APF-TD3 training in ``out`` (same files as the PPO trainer: train.csv, eval.csv,
-    checkpoint, policy, best_policy)."""
+class TD3Trainer(TrainerBase):
+    """C-APF-TD3 training in ``out`` (the files of :class:`~auvctl.training.base.TrainerBase`:
+    train.csv, eval.csv, checkpoint, policy, best_policy).  SB3's ``learn`` runs the loop;
+    a callback counts decisions, logs episodes and triggers evaluation and checkpoints."""
+
+    config_cls = TD3Config
+    train_columns = TRAIN_COLUMNS
 
     def __init__(self, cfg: TD3Config, out: Path, log: Callable[[str], None] = print) -> None:
         from stable_baselines3 import TD3
         from stable_baselines3.common.noise import NormalActionNoise
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        self.cfg, self.out, self.log = cfg, Path(out), log
-        torch.set_num_threads(cfg.torch_threads)
+        super().__init__(cfg, out, log)
         self.seeds = [
             _Seeds(cfg.seed, sc, i, cfg.envs_per_scenario)
             for sc in cfg.scenarios
@@ -171,14 +164,16 @@ class TD3Trainer:
             device="cpu",
         )
         self.decisions = 0  # TD3 decisions (all envs), prefill included
-        self.wall = 0.0
-        self.best_success = -1.0
         self.finished: list[tuple[float, int]] = []
         self.ep_return = np.zeros(cfg.n_envs)  # unscaled environment reward
 
     @property
     def env_steps(self) -> int:
         return self.decisions * self.cfg.wrapper.decision_steps
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.venv.observation_space.shape[0])
 
     # --------------------------------------------------------------- data
     def prefill(self) -> None:
@@ -232,43 +227,30 @@ class TD3Trainer:
         return rows
 
     # -------------------------------------------------------- checkpoints
-    def state(self) -> tuple[dict[str, Any], dict[str, Any]]:
+    #: replay-buffer arrays in the checkpoint
+    BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+    def training_state(self) -> tuple[dict[str, Any], dict[str, Any]]:
         pol = self.model.policy
         tensors: dict[str, Any] = {f"policy.{k}": v for k, v in pol.state_dict().items()}
         meta: dict[str, Any] = {
-            "config": self.cfg.as_dict(),
-            "obs_dim": int(self.venv.observation_space.shape[0]),
             "opt_actor": flatten_state(pol.actor.optimizer.state_dict(), "opt_actor", tensors),
             "opt_critic": flatten_state(pol.critic.optimizer.state_dict(), "opt_critic", tensors),
             "decisions": self.decisions,
             "num_timesteps": int(self.model.num_timesteps),
             "n_updates": int(self.model._n_updates),
-            "wall_s": self.wall,
-            "best_success": self.best_success,
             "episode_k": [s.k for s in self.seeds],
             "numpy_rng": _np_state_to_json(np.random.get_state()),  # noqa: NPY002 (SB3 noise)
         }
         buf = self.model.replay_buffer
         size = buf.buffer_size if buf.full else buf.pos
-        for k in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        for k in self.BUFFER_ARRAYS:
             tensors[f"buffer.{k}"] = np.ascontiguousarray(getattr(buf, k)[:size])
         meta["buffer"] = {"pos": int(buf.pos), "full": bool(buf.full), "size": int(size)}
         tensors["torch_rng"] = torch.get_rng_state()
         return tensors, meta
 
-    def save(self, name: str = "checkpoint") -> Path:
-        tensors, meta = self.state()
-        return save_checkpoint(self.out / name, tensors, meta)
-
-    def load(self, name: str = "checkpoint") -> None:
-        tensors, side = load_checkpoint(self.out / name)
-        meta = side["meta"]
-        # settings added since the checkpoint was written take their defaults
-        saved = TD3Config.from_dict(meta["config"]).as_dict()
-        if resume_identity(saved) != resume_identity(self.cfg.as_dict()):
-            raise ValueError(
-                f"{self.out} was trained with another configuration; use another --out"
-            )
+    def restore_training_state(self, tensors: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
         pol = self.model.policy
         pol.load_state_dict(
             {k[7:]: torch.from_numpy(np.array(v)) for k, v in tensors.items() if k[:7] == "policy."}
@@ -281,32 +263,20 @@ class TD3Trainer:
         )
         buf = self.model.replay_buffer
         size = int(meta["buffer"]["size"])
-        for k in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        for k in self.BUFFER_ARRAYS:
             getattr(buf, k)[:size] = tensors[f"buffer.{k}"]
         buf.pos, buf.full = int(meta["buffer"]["pos"]), bool(meta["buffer"]["full"])
         self.decisions = int(meta["decisions"])
         self.model.num_timesteps = int(meta["num_timesteps"])
         self.model._n_updates = int(meta["n_updates"])
-        self.wall = float(meta["wall_s"])
-        self.best_success = float(meta["best_success"])
         for s, k in zip(self.seeds, meta["episode_k"], strict=True):
             s.k = int(k)
         np.random.set_state(_np_state_from_json(meta["numpy_rng"]))  # noqa: NPY002
         torch.set_rng_state(torch.from_numpy(np.array(tensors["torch_rng"])))
 
-    def export_policy(self, name: str) -> Path:
-        """The actor's weights and the configuration: what the controller loads."""
-        tensors = {f"actor.{k}": v for k, v in self.model.policy.actor.state_dict().items()}
-        meta = {
-            "config": self.cfg.as_dict(),
-            "obs_dim": int(self.venv.observation_space.shape[0]),
-            "step": self.env_steps,
-            "kind": "policy",
-            "selection": "best mean success on the train-eval seeds"
-            if name == "best_policy"
-            else "final",
-        }
-        return save_checkpoint(self.out / name, tensors, meta)
+    def policy_tensors(self) -> dict[str, Any]:
+        """The actor's weights: what the controller loads (with the configuration)."""
+        return {f"actor.{k}": v for k, v in self.model.policy.actor.state_dict().items()}
 
     # ----------------------------------------------------------------- run
     def train(self, total_steps: int | None = None) -> None:
@@ -315,8 +285,7 @@ class TD3Trainer:
 
         cfg = self.cfg
         total = total_steps or cfg.total_steps
-        self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "config.json").write_text(json.dumps(cfg.as_dict(), indent=1) + "\n")
+        self.begin(total)
         if self.decisions < cfg.prefill:
             self.prefill()
         trainer = self
@@ -347,17 +316,16 @@ class TD3Trainer:
         self.export_policy("policy")
 
     def _report(self) -> None:
+        """A train.csv row for the decisions since the last one, then evaluation."""
         now = time.perf_counter()
         dt = now - self._t0
         self.wall += dt
         rate = (self.decisions - self._d0) * self.cfg.wrapper.decision_steps / max(dt, 1e-9)
-        self._t0, self._d0 = now, self.decisions
+        self._d0 = self.decisions
         fin, self.finished = self.finished, []
         logger = self.model.logger.name_to_value
         update = self.decisions // self.cfg.eval_every
-        append_row(
-            self.out / "train.csv",
-            TRAIN_COLUMNS,
+        self.record_training(
             {
                 "update": update,
                 "step": self.env_steps,
@@ -368,23 +336,9 @@ class TD3Trainer:
                 "actor_loss": float(logger.get("train/actor_loss", np.nan)),
                 "critic_loss": float(logger.get("train/critic_loss", np.nan)),
                 "steps_per_s": rate,
-            },
+            }
         )
-        rows = self.evaluate()
-        for r in rows:
-            append_row(
-                self.out / "eval.csv",
-                EVAL_COLUMNS,
-                {"update": update, "step": self.env_steps, "wall_s": round(self.wall, 3), **r},
-            )
-        mean_success = float(np.mean([r["success_rate"] for r in rows]))
-        self.log(
-            f"step {self.env_steps}: eval success "
-            + ", ".join(f"{r['scenario']} {100 * r['success_rate']:.0f} %" for r in rows)
-        )
-        if mean_success > self.best_success:  # chosen on train-eval seeds only
-            self.best_success = mean_success
-            self.export_policy("best_policy")
+        self.periodic_evaluation(update)
         self._t0 = time.perf_counter()  # evaluation time is not training time
 
 

@@ -1,0 +1,147 @@
+"""What every trainer shares (stable-baselines3's ``BaseAlgorithm`` in small): the run
+folder, the curves (train.csv, eval.csv), periodic evaluation on the "train-eval" seeds,
+the best-policy export, and safe checkpoints with the configuration check on resume.
+
+A subclass says what it trains and how: ``train()`` (its loop), ``evaluate()``,
+``training_state()`` / ``restore_training_state()`` (exactly what a resume needs, listed
+by name) and ``policy_tensors()`` (what a controller loads).  Files in ``out``:
+
+* ``config.json`` - the configuration; ``train.csv`` / ``eval.csv`` - the curves;
+* ``checkpoint.{json,safetensors}`` - everything to resume;
+* ``best_policy.*`` (best mean success on the train-eval seeds so far) and ``policy.*``
+  (the final one).
+"""
+
+from __future__ import annotations
+
+import json
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from auvctl.training.checkpoint import load_checkpoint, save_checkpoint
+from auvctl.training.runlog import EVAL_COLUMNS, append_row, resume_identity
+
+#: the saved counters every trainer has (beside its own ``training_state``)
+BASE_STATE = ("wall_s", "best_success")
+
+
+class TrainerBase(ABC):
+    """A resumable trainer writing into ``out``; ``cfg`` is a frozen configuration dataclass
+    with ``as_dict``/``from_dict``, ``seed``, ``total_steps`` and ``torch_threads``."""
+
+    #: the configuration class (to read a checkpoint's configuration with today's defaults)
+    config_cls: ClassVar[Any]
+    #: train.csv's columns
+    train_columns: ClassVar[tuple[str, ...]]
+
+    def __init__(self, cfg: Any, out: Path, log: Callable[[str], None] = print) -> None:
+        self.cfg, self.out, self.log = cfg, Path(out), log
+        torch.set_num_threads(cfg.torch_threads)
+        self.wall = 0.0  # s of training (evaluations excluded where the trainer can)
+        self.best_success = -1.0  # mean train-eval success of best_policy
+
+    # ----------------------------------------------------------- subclass
+    @property
+    @abstractmethod
+    def env_steps(self) -> int:
+        """Environment (0.1 s) steps so far, over all environments."""
+
+    @property
+    @abstractmethod
+    def obs_dim(self) -> int:
+        """Size of the environment's observation."""
+
+    @abstractmethod
+    def train(self, total_steps: int | None = None) -> None:
+        """Train until ``total_steps`` environment steps (default: the configuration's)."""
+
+    @abstractmethod
+    def evaluate(self) -> list[dict[str, Any]]:
+        """Deterministic policy on the "train-eval" seeds: one row per scenario with the
+        :data:`~auvctl.training.runlog.EVAL_COLUMNS` from ``scenario`` on."""
+
+    @abstractmethod
+    def training_state(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(tensors, JSON-able metadata): all a resume needs beyond :data:`BASE_STATE`."""
+
+    @abstractmethod
+    def restore_training_state(self, tensors: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        """The inverse of :meth:`training_state`."""
+
+    @abstractmethod
+    def policy_tensors(self) -> dict[str, Any]:
+        """What the method's controller loads (actor weights, observation statistics)."""
+
+    def policy_meta(self) -> dict[str, Any]:
+        """Extra sidecar entries of an exported policy."""
+        return {}
+
+    # --------------------------------------------------------- shared work
+    def begin(self, total: int) -> None:
+        """Create the run folder and write ``config.json``."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "config.json").write_text(json.dumps(self.cfg.as_dict(), indent=1) + "\n")
+
+    def record_training(self, row: dict[str, Any]) -> None:
+        """One train.csv row (:attr:`train_columns`)."""
+        append_row(self.out / "train.csv", self.train_columns, row)
+
+    def periodic_evaluation(self, update: int) -> float:
+        """Evaluate, write eval.csv, log one line, export ``best_policy`` if it is the best
+        so far (chosen on train-eval seeds only).  Returns the mean success."""
+        rows = self.evaluate()
+        for r in rows:
+            append_row(
+                self.out / "eval.csv",
+                EVAL_COLUMNS,
+                {"update": update, "step": self.env_steps, "wall_s": round(self.wall, 3), **r},
+            )
+        mean_success = float(np.mean([r["success_rate"] for r in rows]))
+        self.log(
+            f"update {update}, step {self.env_steps}: eval success "
+            + ", ".join(f"{r['scenario']} {100 * r['success_rate']:.0f} %" for r in rows)
+        )
+        if mean_success > self.best_success:
+            self.best_success = mean_success
+            self.export_policy("best_policy")
+        return mean_success
+
+    def save(self, name: str = "checkpoint") -> Path:
+        """Write the checkpoint ``out/name.{json,safetensors}``."""
+        tensors, meta = self.training_state()
+        meta = {"config": self.cfg.as_dict(), "obs_dim": self.obs_dim, **meta}
+        meta.update({"wall_s": self.wall, "best_success": self.best_success})
+        return save_checkpoint(self.out / name, tensors, meta)
+
+    def load(self, name: str = "checkpoint") -> None:
+        """Resume from ``out/name``; refused (ValueError) for another configuration."""
+        tensors, side = load_checkpoint(self.out / name)
+        meta = side["meta"]
+        # settings added since the checkpoint was written take their defaults
+        saved = self.config_cls.from_dict(meta["config"]).as_dict()
+        if resume_identity(saved) != resume_identity(self.cfg.as_dict()):
+            raise ValueError(
+                f"{self.out} was trained with another configuration; use another --out"
+            )
+        self.restore_training_state(tensors, meta)
+        self.wall = float(meta["wall_s"])
+        self.best_success = float(meta["best_success"])
+
+    def export_policy(self, name: str) -> Path:
+        """``out/name.*``: :meth:`policy_tensors` and the configuration."""
+        meta = {
+            "config": self.cfg.as_dict(),
+            "obs_dim": self.obs_dim,
+            "step": self.env_steps,
+            **self.policy_meta(),
+            "kind": "policy",
+            "selection": "best mean success on the train-eval seeds"
+            if name == "best_policy"
+            else "final",
+        }
+        return save_checkpoint(self.out / name, self.policy_tensors(), meta)
