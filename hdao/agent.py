@@ -22,27 +22,18 @@ import numpy as np
 import torch
 
 from auvctl.hdao.config import TrainConfig
-from auvctl.hdao.hierarchy import MODES, subgoal_context, subgoal_target
+from auvctl.hdao.hierarchy import (
+    MODES,
+    HierState,
+    advance,
+    begin_macro_step,
+    low_level_context,
+)
 from auvctl.hdao.networks import Critic, GaussianActor, HighLevelActor
 from auvctl.training.normalisation import RunningMeanStd
 
 #: low-level context of HDAO: remaining subgoal (3) and one-hot mode (3)
 CONTEXT_DIM = 3 + len(MODES)
-
-
-@dataclass
-class HierState:
-    """The high level's bookkeeping of N environments between decisions."""
-
-    need: np.ndarray  # (N,) bool: the high level decides at the next decision
-    target: np.ndarray  # (N, 3) subgoal target, NED m
-    mode: np.ndarray  # (N,) index into MODES
-    k: np.ndarray  # (N,) low-level decisions since the high level decided
-
-    @classmethod
-    def new(cls, n: int) -> HierState:
-        """Every environment needs a high-level decision."""
-        return cls(np.ones(n, bool), np.zeros((n, 3)), np.zeros(n, np.int64), np.zeros(n, np.int64))
 
 
 @dataclass
@@ -119,34 +110,20 @@ class HDAOAgent:
         raw_g: np.ndarray,
         mode: np.ndarray,
     ) -> None:
-        """The high level decided for ``idx``: targets from the raw subgoals (positions
-        and goals NED m, (M, 3)), modes, and a new macro step."""
-        st.target[idx] = subgoal_target(pos, goal, raw_g, self.scale, self.cfg.subgoal_lead)
-        st.mode[idx] = mode
-        st.k[idx] = 0
-        st.need[idx] = False
+        """:func:`~auvctl.hdao.hierarchy.begin_macro_step` with this agent's settings."""
+        begin_macro_step(st, idx, pos, goal, raw_g, mode, self.scale, self.cfg.subgoal_lead)
 
     def low_input(self, obs: np.ndarray, st: HierState, x: np.ndarray) -> np.ndarray:
         """The low level's input (float32): the normalised observation, and for HDAO the
-        remaining subgoal in the yaw frame / scale and the one-hot mode (``x``: vehicle
-        states (N, 12), NED and body frames)."""
+        :func:`~auvctl.hdao.hierarchy.low_level_context` (``x``: vehicle states (N, 12))."""
         if not self.hier:
             return obs.astype(np.float32)
-        ctx = np.concatenate(
-            [
-                subgoal_context(st.target, x[:, :3], x[:, 5], self.scale),
-                np.eye(len(MODES))[st.mode],
-            ],
-            axis=1,
-        )
+        ctx = low_level_context(st, x, self.scale)
         return np.concatenate([obs, ctx], 1).astype(np.float32)
 
     def advance(self, st: HierState, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One low-level decision was taken; the vehicle is now at ``pos`` (N, 3, NED m).
-        Returns (macro step over, distance to the subgoal's target in m)."""
-        st.k += 1
-        dist = np.linalg.norm(st.target - pos, axis=1)
-        return (st.k >= self.cfg.macro_steps) | (dist < self.cfg.subgoal_reached), dist
+        """:func:`~auvctl.hdao.hierarchy.advance` with this agent's settings."""
+        return advance(st, pos, self.cfg.macro_steps, self.cfg.subgoal_reached)
 
     # --------------------------------------------------------- sampling
     @torch.no_grad()

@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from auvctl.training.buffers import smdp_gae
@@ -19,6 +21,10 @@ from auvctl.training.buffers import smdp_gae
 __all__ = [
     "MODES",
     "MODE_WEIGHTS",
+    "HierState",
+    "advance",
+    "begin_macro_step",
+    "low_level_context",
     "low_level_reward",
     "remaining_subgoal",
     "right_mode",
@@ -104,3 +110,56 @@ def low_level_reward(
         + terms["terminal"]
         - lambda_subgoal * np.asarray(subgoal_distance)
     )
+
+
+@dataclass
+class HierState:
+    """The high level's bookkeeping of N environments between decisions."""
+
+    need: np.ndarray  # (N,) bool: the high level decides at the next decision
+    target: np.ndarray  # (N, 3) subgoal target, NED m
+    mode: np.ndarray  # (N,) index into MODES
+    k: np.ndarray  # (N,) low-level decisions since the high level decided
+
+    @classmethod
+    def new(cls, n: int) -> HierState:
+        """Every environment needs a high-level decision."""
+        return cls(np.ones(n, bool), np.zeros((n, 3)), np.zeros(n, np.int64), np.zeros(n, np.int64))
+
+
+def begin_macro_step(
+    st: HierState,
+    idx: np.ndarray,
+    pos: np.ndarray,
+    goal: np.ndarray,
+    raw_g: np.ndarray,
+    mode: np.ndarray,
+    scale: np.ndarray,
+    lead: float,
+) -> None:
+    """The high level decided for environments ``idx``: targets from the raw subgoals
+    (:func:`subgoal_target`; positions and goals (M, 3) NED m), modes, a new macro step."""
+    st.target[idx] = subgoal_target(pos, goal, raw_g, scale, lead)
+    st.mode[idx] = mode
+    st.k[idx] = 0
+    st.need[idx] = False
+
+
+def low_level_context(st: HierState, x: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The low level's context (N, 6): remaining subgoal (yaw frame, / ``scale``) and the
+    one-hot mode; ``x`` vehicle states (N, 12)."""
+    return np.concatenate(
+        [subgoal_context(st.target, x[:, :3], x[:, 5], scale), np.eye(len(MODES))[st.mode]],
+        axis=1,
+    )
+
+
+def advance(
+    st: HierState, pos: np.ndarray, macro_steps: int, reached: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One low-level decision was taken and the vehicle is now at ``pos`` (N, 3, NED m):
+    returns (the macro step is over: ``macro_steps`` decisions or within ``reached`` m of
+    the target, the distance to the target in m)."""
+    st.k += 1
+    dist = np.linalg.norm(st.target - pos, axis=1)
+    return (st.k >= macro_steps) | (dist < reached), dist

@@ -28,9 +28,9 @@ import torch
 
 from auvctl.env.config import make_config
 from auvctl.env.engine import OUTCOMES, REWARD_TERMS, SUCCESS, AUVAvoidCore
-from auvctl.hdao.agent import CONTEXT_DIM, HDAOAgent, HierState
+from auvctl.hdao.agent import CONTEXT_DIM, HDAOAgent
 from auvctl.hdao.config import TrainConfig
-from auvctl.hdao.hierarchy import low_level_reward, right_mode
+from auvctl.hdao.hierarchy import HierState, low_level_reward, right_mode
 from auvctl.hdao.networks import GaussianActor, HighLevelActor
 from auvctl.model import AUVModel
 from auvctl.seeds import episode_seed

@@ -6,12 +6,12 @@ import pytest
 import torch
 
 from auvctl.env.config import make_config
-from auvctl.hdao.agent import HierState
 from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.hierarchy import (
     AVOID,
     BOTH,
     NAVIGATE,
+    HierState,
     low_level_reward,
     remaining_subgoal,
     right_mode,
