@@ -27,7 +27,12 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         help="comma-separated: static,low-speed,high-speed, or all (default)",
     )
     sp.add_argument("--runs", type=_positive_int, default=100, help="episodes per scenario")
-    sp.add_argument("--methods", default="all", help="comma-separated method names, or all")
+    sp.add_argument(
+        "--methods",
+        default="all",
+        help="comma-separated method names, or all; METHOD-seedS runs a learned method's "
+        "training seed S, and seeds runs every shipped seed of every learned method",
+    )
     sp.add_argument("--seed", type=_positive_int, default=2026, help="base seed (default 2026)")
     sp.add_argument("--out", default="runs/latest", help="output folder (default runs/latest)")
     sp.add_argument(
@@ -69,7 +74,7 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
 def run_compare_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.compare import CompareSettings, parse_list, run_compare
     from auvctl.evaluation.conditions import CONDITIONS, condition_overrides
-    from auvctl.evaluation.registry import available_methods
+    from auvctl.evaluation.registry import available_methods, seed_methods
     from auvctl.world.scenarios import SCENARIOS
 
     if args.strict and not args.expect:
@@ -82,7 +87,7 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         )
     s = CompareSettings(
         scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
-        methods=parse_list(args.methods, available_methods(), "methods"),
+        methods=_methods(args.methods, list(available_methods()), seed_methods()),
         runs=args.runs,
         seed=args.seed,
         out=Path(args.out),
@@ -111,6 +116,20 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         if args.strict and not rep.identical:
             return 1
     return 0
+
+
+def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:
+    """``--methods``: ``all`` (every method), ``seeds`` (every shipped training seed of the
+    learned methods) or names, ``METHOD-seedS`` among them."""
+    from auvctl.evaluation.compare import parse_list
+
+    if text.strip() == "seeds":
+        if not seeded:
+            raise UserError("--methods seeds: no seed policies in models/*/seeds (auvctl ship)")
+        return seeded
+    if text.strip() == "all":
+        return known
+    return parse_list(text, known + seeded, "methods")
 
 
 def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:

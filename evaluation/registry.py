@@ -10,9 +10,11 @@ weights do not exist yet raises :class:`MethodUnavailable` with a one-line reaso
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 from auvctl.control.base import Controller, MethodUnavailable
@@ -24,6 +26,8 @@ __all__ = [
     "MethodUnavailable",
     "available_methods",
     "resolve",
+    "seed_methods",
+    "split_seed",
 ]
 
 ENTRY_POINT_GROUP = "auvctl.controllers"
@@ -89,9 +93,42 @@ def available_methods() -> dict[str, str]:
     return methods
 
 
+#: the learned methods whose every training seed ships (``models/METHOD/seeds/seedS``)
+SEEDED = ("hdao", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa")
+_SEED_SUFFIX = re.compile(r"^(?P<base>.+)-seed(?P<seed>\d+)$")
+
+
+def split_seed(name: str) -> tuple[str, int | None]:
+    """``"hdao-seed3"`` -> ``("hdao", 3)``; any other name -> ``(name, None)``."""
+    m = _SEED_SUFFIX.match(name)
+    if m and m["base"] in SEEDED:
+        return m["base"], int(m["seed"])
+    return name, None
+
+
+def seed_methods(models: Path | None = None) -> list[str]:
+    """``METHOD-seedS`` for every shipped seed policy of every learned method, in order."""
+    from auvctl.training.models import models_dir
+
+    root = models or models_dir()
+    out = []
+    for m in SEEDED:
+        seeds = sorted(int(p.name[4:]) for p in (root / m / "seeds").glob("seed*")
+                       if p.name[4:].isdigit())  # fmt: skip
+        out += [f"{m}-seed{s}" for s in seeds]
+    return out
+
+
 def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
-    """The spec of method ``name`` (ValueError for an unknown name)."""
+    """The spec of method ``name`` (ValueError for an unknown name).  ``METHOD-seedS`` is
+    a learned method with the policy of its training seed S."""
     methods = available_methods()
+    base, seed = split_seed(name)
+    if seed is not None and base in methods:
+        from auvctl.training.models import models_dir
+
+        weights = models_dir() / base / "seeds" / f"seed{seed}" / "policy"
+        return MethodSpec(name, methods[base], {"weights": str(weights), **(options or {})})
     if name not in methods:
         raise ValueError(f"unknown method {name!r}; known: {', '.join(methods)}")
     return MethodSpec(name, methods[name], dict(options or {}))

@@ -9,6 +9,10 @@ first 10), and the candidate with the highest mean success is shipped; ties go t
 lowest seed, then to the later policy.  The periodic evaluations' 10 episodes per
 scenario are too few to choose by: the best of ~65 noisy evaluations is optimistic.
 ``compare``'s seeds never enter the choice.
+
+Every run's own choice by the same rule (its best_policy or final policy) is copied too,
+to ``models/METHOD/seeds/seedS/policy.*``: the across-seed evaluation runs them all on
+compare's episodes as ``METHOD-seedS`` (evaluation, never selection; docs/evaluation.md).
 """
 
 from __future__ import annotations
@@ -147,6 +151,15 @@ def run(args: argparse.Namespace) -> int:
     src = Path(chosen["run"])
     for ext in ("json", "safetensors"):
         shutil.copyfile(src / f"{chosen['policy']}.{ext}", dest / f"policy.{ext}")
+    per_seed = {}
+    for s in scores:  # every run's own choice, by the same rule
+        own = max((c for c in cands if c["run"] == s["run"]),
+                  key=lambda c: (c["mean_success"], c["order"]))  # fmt: skip
+        per_seed[s["seed"]] = own
+        d = dest / "seeds" / f"seed{s['seed']}"
+        d.mkdir(parents=True)
+        for ext in ("json", "safetensors"):
+            shutil.copyfile(Path(s["run"]) / f"{own['policy']}.{ext}", d / f"policy.{ext}")
     for s in scores:
         c = dest / "curves" / f"seed{s['seed']}"
         c.mkdir()
@@ -167,6 +180,15 @@ def run(args: argparse.Namespace) -> int:
                 "chosen_seed": chosen["seed"],
                 "chosen_policy": chosen["policy"],
                 "chosen_mean_success": chosen["mean_success"],
+                "seeds": [
+                    {
+                        "seed": sd,
+                        "policy": c["policy"],
+                        "mean_success": c["mean_success"],
+                        "path": f"seeds/seed{sd}/policy",
+                    }
+                    for sd, c in sorted(per_seed.items())
+                ],
                 "candidates": scores,
             },
             indent=1,
@@ -176,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"ship: {args.method} seed {chosen['seed']} {chosen['policy']} "
         f"({100 * chosen['mean_success']:.1f} % over {args.episodes} train-eval episodes per "
-        f"scenario) -> {dest}/policy.*; curves of {len(scores)} seed(s) in {dest}/curves"
+        f"scenario) -> {dest}/policy.*; every seed's own choice in {dest}/seeds, curves of "
+        f"{len(scores)} seed(s) in {dest}/curves"
     )
     return 0

@@ -32,6 +32,21 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("--scenarios", default="all", help="comma-separated training scenarios, or all")
     sp.add_argument("--steps", type=int, default=None, help="total environment steps")
     sp.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    sp.add_argument(
+        "--seeds",
+        default=None,
+        metavar="SPEC",
+        help="train several seeds at once, e.g. 0-4 or 0,2,5: each a resumable run in "
+        "--out/METHOD-seedS (--out default runs/train)",
+    )
+    sp.add_argument(
+        "--workers", type=int, default=0, help="with --seeds: runs at once (default: cores)"
+    )
+    sp.add_argument(
+        "--executor",
+        default="process",
+        help="with --seeds: process (default, this machine) or ray (RAY_ADDRESS: a cluster)",
+    )
     sp.add_argument("--out", default=None, help="folder (default runs/train/METHOD-seedS)")
     sp.add_argument(
         "--set",
@@ -61,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--steps must be at least 1")
     if args.seed < 0:
         raise UserError("--seed must be non-negative")
+    if args.seeds is not None:
+        return _run_seeds(args)
     if args.scenarios == "all":
         scen = tuple(SCENARIOS)
     else:
@@ -110,3 +127,43 @@ def run(args: argparse.Namespace) -> int:
         f"policy in {out}/policy.json, curves in {out}/train.csv and {out}/eval.csv"
     )
     return 0
+
+
+def _run_seeds(args: argparse.Namespace) -> int:
+    """``--seeds``: one resumable single-seed run per seed, in parallel."""
+    import os
+
+    from auvctl.training.seeds import parse_seeds, run_local, run_ray, seed_command
+
+    seeds = parse_seeds(args.seeds)
+    if args.executor not in ("process", "ray"):
+        raise UserError(f"unknown --executor {args.executor!r}; choose process or ray")
+    if args.workers < 0:
+        raise UserError("--workers must be 0 (one per core) or more")
+    parent = Path(args.out or "runs/train")
+    outs = {s: parent / f"{args.method}-seed{s}" for s in seeds}
+    held = [str(o) for o in outs.values() if (o / "checkpoint.json").exists()]
+    if held and not args.resume:
+        raise UserError(
+            f"{held[0]} already holds a training run; pass --resume to continue "
+            f"{'them' if len(held) > 1 else 'it'} or choose another --out"
+        )
+    extra = [] if args.scenarios == "all" else ["--scenarios", args.scenarios]
+    if args.steps is not None:
+        extra += ["--steps", str(args.steps)]
+    for item in args.set:
+        extra += ["--set", item]
+    jobs = [(s, seed_command(args.method, s, outs[s], extra)) for s in seeds]
+    log = lambda m: sys.stderr.write(m + "\n")  # noqa: E731
+    if args.executor == "ray":
+        codes = run_ray(jobs, log)
+    else:
+        workers = args.workers or min(len(seeds), os.cpu_count() or 1)
+        codes = run_local(jobs, workers, log)
+    failed = sorted(s for s, c in codes.items() if c != 0)
+    print(
+        f"train: {args.method} seeds {', '.join(map(str, seeds))}: "
+        f"{len(seeds) - len(failed)} finished in {parent}/{args.method}-seedS"
+        + (f"; failed: {', '.join(map(str, failed))} (rerun to resume)" if failed else "")
+    )
+    return 1 if failed else 0
