@@ -115,6 +115,31 @@ def load_episode_file(path: Path, runs: int | None = None) -> list[dict[str, Any
     return rows
 
 
+#: where a comparison keeps its across-seed run (``auvctl compare --methods seeds``)
+SEEDS_FOLDER = "seeds"
+
+
+def seed_episodes(folder: Path, meta: dict[str, Any]) -> list[dict[str, Any]] | None:
+    """The rows of ``folder/seeds`` when it ran the same episodes as ``folder`` (same base
+    seed, runs and condition); else None, with one line saying why."""
+    sub = Path(folder) / SEEDS_FOLDER
+    if not (sub / "episodes.csv").exists():
+        return None
+    try:
+        smeta = json.loads((sub / "run.json").read_text())
+    except (OSError, ValueError):
+        print(f"report: {sub} has no readable run.json; across-seed claims left out",
+              file=sys.stderr)  # fmt: skip
+        return None
+    keys = ("base_seed", "runs", "condition")
+    if any(smeta.get(k) != meta.get(k) for k in keys):
+        print(f"report: {sub} ran other episodes than {folder} ("
+              + ", ".join(f"{k} {smeta.get(k)} vs {meta.get(k)}" for k in keys)
+              + "); across-seed claims left out", file=sys.stderr)  # fmt: skip
+        return None
+    return load_episodes(sub)
+
+
 def _seed(*parts: str) -> int:
     return zlib.crc32("|".join(parts).encode())
 
@@ -511,7 +536,7 @@ def write_report(folder: Path) -> dict[str, Any]:
         "",
     ]
     (folder / "report.md").write_text("\n".join(md))
-    repro = reproduction_markdown(summary, rows, meta)
+    repro = reproduction_markdown(summary, rows, meta, seed_episodes(folder, meta))
     held = heldout_folders(folder)
     if held:
         for f in held.values():

@@ -4,14 +4,17 @@ Written by ``auvctl report DIR`` into ``DIR/reproduction.md``; ``auvctl report D
 --readme README.md`` also copies it between the README's reproduction markers, so the
 README's table is always the one the code produced from the committed ``episodes.csv``.
 
-Every claim is decided by a paired test on the same episodes (common random numbers):
+Every claim is decided twice.  On the shipped policies, by a paired test on the same
+episodes (common random numbers):
 exact McNemar on success (direction: which method succeeded alone more often), Wilcoxon
 signed-rank on the episodes both methods completed (direction: the sign of the
 Hodges-Lehmann shift, the location estimate of that test), two-sided, at ``ALPHA``.  A
 claim that needs several comparisons holds only if every one does, and the evidence counts
 the significant comparisons in each direction; a claim about a method that was not run is
 "not tested".  Success claims are decided pooled over the scenarios and reported per
-scenario too.
+scenario too.  Across training seeds (:mod:`auvctl.evaluation.across_seeds`), by the
+probability of improvement over every shipped seed's policy on the same episodes.  A claim
+holds only where both agree.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from auvctl.evaluation import paper
+from auvctl.evaluation.across_seeds import SeedScores, seeds_markdown
 from auvctl.evaluation.stats import hodges_lehmann, mcnemar_exact, wilcoxon_p
 
 ALPHA = 0.05
@@ -190,26 +194,109 @@ def _beats(other: str) -> Callable[[Episodes], Verdict]:
     return check
 
 
-#: (claim, where the paper makes it, test)
-CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict]], ...] = (
-    ("HDAO avoids (100 %) in all three scenarios", "Tables 4-6", claim_hdao_always_avoids),
+# ----------------------------------------------------------------- across seeds
+def _seed_need(sc: SeedScores | None, *methods: str) -> str | None:
+    if sc is None:
+        return "no seed run (auvctl compare --methods seeds)"
+    missing = [m for m in methods if not sc.has(m)]
+    return f"not run: {', '.join(missing)}" if missing else None
+
+
+def _seeds_better(sc: SeedScores, a: str, others: list[str], key: str,
+                  scenarios: list[str] | None = None) -> Verdict:  # fmt: skip
+    """Holds when P(a better than X) has its interval above one half for every X."""
+    imps = {m: sc.improvement(a, m, key, scenarios) for m in others}
+    ok = [i.holds for i in imps.values()]
+    against = [m for m, i in imps.items() if i.against]
+    lines = "; ".join(f"vs {paper.LABELS.get(m, m)} {i.text()}" for m, i in imps.items())
+    other = f", {len(against)} against it" if against else ""
+    n = len(sc.seeds(a))
+    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} above 1/2{other} ({n} seeds): {lines}")
+
+
+def seeds_always_avoid(sc: SeedScores | None) -> Verdict:
+    if (miss := _seed_need(sc, "hdao")) is not None:
+        return Verdict(None, miss)
+    med = np.nanmedian(sc.matrix("hdao"), axis=0)
+    txt = ", ".join(f"{s} {100 * v:.0f} %" for s, v in zip(sc.scenarios, med, strict=True))
+    return Verdict(bool(np.all(med == 1.0)), f"median HDAO seed: {txt}")
+
+
+def seeds_only_hdao_high(sc: SeedScores | None) -> Verdict:
+    if (miss := _seed_need(sc, "hdao")) is not None or "high-speed" not in sc.scenarios:
+        return Verdict(None, miss or "high-speed not run")
+    others = [m for m in ("rmpc", "capf-td3") if sc.has(m)]
+    v = _seeds_better(sc, "hdao", others, "success", ["high-speed"])
+    j = sc.scenarios.index("high-speed")
+    med = float(np.nanmedian(sc.matrix("hdao")[:, j]))
+    return Verdict(bool(v.holds and med == 1.0), f"median HDAO seed {100 * med:.0f} % at high "
+                   f"speed; {v.evidence}")  # fmt: skip
+
+
+def _seeds_metric(others: tuple[str, ...], key: str) -> Callable[[SeedScores | None], Verdict]:
+    def check(sc: SeedScores | None) -> Verdict:
+        if (miss := _seed_need(sc, "hdao")) is not None:
+            return Verdict(None, miss)
+        present = [m for m in others if sc.has(m)]
+        if not present:
+            return Verdict(None, f"not run: {', '.join(others)}")
+        return _seeds_better(sc, "hdao", present, key)
+
+    return check
+
+
+def _seeds_beats(other: str) -> Callable[[SeedScores | None], Verdict]:
+    def check(sc: SeedScores | None) -> Verdict:
+        if (miss := _seed_need(sc, "hdao", other)) is not None:
+            return Verdict(None, miss)
+        return _seeds_better(sc, "hdao", [other], "success")
+
+    return check
+
+
+_RUDDER_OTHERS = ("rmpc", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa")
+
+#: (claim, where the paper makes it, test on the shipped policies' paired episodes,
+#: test across training seeds)
+CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
+                    Callable[[SeedScores | None], Verdict]], ...] = (
+    ("HDAO avoids (100 %) in all three scenarios", "Tables 4-6", claim_hdao_always_avoids,
+     seeds_always_avoid),
     (
         "Only HDAO reaches 100 % at high speed (RMPC 91 %, C-APF-TD3 86 %)",
         "Table 4",
         claim_only_hdao_at_high_speed,
+        seeds_only_hdao_high,
     ),
-    ("HDAO has the smallest rudder variation", "Tables 4-6", claim_smallest_rudder),
-    ("HDAO reaches the goal sooner than RMPC and C-APF-TD3", "Table 4", claim_fastest),
-    ("The hierarchy makes HDAO work: HDAO avoids more than flat PPO", "Table 5", _beats("ppo")),
-    ("CTI makes HDAO work: HDAO avoids more than HDAO-CO", "Table 5", _beats("hdao-co")),
-    ("CTI beats DCPA: HDAO avoids more than HDAO-DCPA", "Table 6", _beats("hdao-dcpa")),
-    ("CTI beats TCPA: HDAO avoids more than HDAO-TCPA", "Table 6", _beats("hdao-tcpa")),
+    ("HDAO has the smallest rudder variation", "Tables 4-6", claim_smallest_rudder,
+     _seeds_metric(_RUDDER_OTHERS, "rud_tv_deg")),
+    ("HDAO reaches the goal sooner than RMPC and C-APF-TD3", "Table 4", claim_fastest,
+     _seeds_metric(("rmpc", "capf-td3"), "time_s")),
+    ("The hierarchy makes HDAO work: HDAO avoids more than flat PPO", "Table 5", _beats("ppo"),
+     _seeds_beats("ppo")),
+    ("CTI makes HDAO work: HDAO avoids more than HDAO-CO", "Table 5", _beats("hdao-co"),
+     _seeds_beats("hdao-co")),
+    ("CTI beats DCPA: HDAO avoids more than HDAO-DCPA", "Table 6", _beats("hdao-dcpa"),
+     _seeds_beats("hdao-dcpa")),
+    ("CTI beats TCPA: HDAO avoids more than HDAO-TCPA", "Table 6", _beats("hdao-tcpa"),
+     _seeds_beats("hdao-tcpa")),
 )  # fmt: skip
 
 
-def evaluate_claims(rows: list[dict[str, Any]]) -> list[tuple[str, str, Verdict]]:
+def _combined(a: Verdict, b: Verdict) -> str:
+    """A claim holds only where both tests say so."""
+    if a.holds is None or b.holds is None:
+        return a.word if b.holds is None else "not tested across seeds"
+    return "holds" if a.holds and b.holds else "does not hold"
+
+
+def evaluate_claims(
+    rows: list[dict[str, Any]], seed_rows: list[dict[str, Any]] | None = None
+) -> list[tuple[str, str, Verdict, Verdict]]:
+    """Every claim's verdict on the paired episodes and across training seeds."""
     ep = Episodes(rows)
-    return [(claim, where, test(ep)) for claim, where, test in CLAIMS]
+    sc = SeedScores(seed_rows, rows) if seed_rows else None
+    return [(claim, where, test(ep), seeds(sc)) for claim, where, test, seeds in CLAIMS]
 
 
 def _ci(r: dict[str, Any], key: str, digits: int) -> str:
@@ -224,7 +311,10 @@ def _paper_pm(v: tuple[float, float] | None, digits: int) -> str:
 
 
 def reproduction_markdown(
-    summary: list[dict[str, Any]], rows: list[dict[str, Any]], meta: dict[str, Any]
+    summary: list[dict[str, Any]],
+    rows: list[dict[str, Any]],
+    meta: dict[str, Any],
+    seed_rows: list[dict[str, Any]] | None = None,
 ) -> str:
     """The side-by-side tables and the claims, as Markdown."""
     by = {(r["method"], r["scenario"]): r for r in summary}
@@ -265,15 +355,23 @@ def reproduction_markdown(
                     f"{_paper_pm(c[1], 1)} | {ours[1]} | {_paper_pm(c[2], 2)} | {ours[2]} | "
                     f"{_paper_pm(c[3], 1)} | {ours[3]} |"
                 )
+    if seed_rows:
+        md += ["", *seeds_markdown(SeedScores(seed_rows, rows), paper.LABELS)]
     md += [
         "",
-        f"Claims (paired tests on the same episodes, two-sided, alpha = {ALPHA}):",
+        "Claims, decided twice: on the shipped policies by paired tests on the same episodes "
+        f"(two-sided, alpha = {ALPHA}), and across training seeds by the probability of "
+        "improvement P(HDAO better) with its stratified-bootstrap 95 % interval (holds when "
+        "the interval lies above 1/2).  A claim holds only where both agree.",
         "",
-        "| the paper's claim | where | on our model | evidence |",
-        "|---|---|---|---|",
+        "| the paper's claim | where | verdict | per episode (shipped policies) | across seeds |",
+        "|---|---|---|---|---|",
     ]
-    for claim, where, v in evaluate_claims(rows):
-        md.append(f"| {claim} | {where} | **{v.word}** | {v.evidence} |")
+    for claim, where, v, vs in evaluate_claims(rows, seed_rows):
+        md.append(
+            f"| {claim} | {where} | **{_combined(v, vs)}** | {v.word}: {v.evidence} | "
+            f"{vs.word}: {vs.evidence} |"
+        )
     md += ["", *failure_breakdown(rows)]
     return "\n".join(md) + "\n"
 

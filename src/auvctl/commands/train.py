@@ -57,6 +57,12 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         '--set \'env={"current": "none"}\'); recorded in config.json',
     )
     sp.add_argument(
+        "--tensorboard",
+        action="store_true",
+        help="also log the curves to TensorBoard in --out/tensorboard (pip install "
+        "'auvctl[tensorboard]'); the CSV files stay the record",
+    )
+    sp.add_argument(
         "--resume",
         action="store_true",
         help="continue from --out/checkpoint if there is one (else start)",
@@ -109,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
         )
     except (TypeError, ValueError) as exc:
         raise UserError(f"--set: {exc}") from None
+    if args.tensorboard:
+        trainer.enable_tensorboard(out / "tensorboard")
     if args.resume and (out / "checkpoint.json").exists():
         try:
             trainer.load()
@@ -153,6 +161,8 @@ def _run_seeds(args: argparse.Namespace) -> int:
         extra += ["--steps", str(args.steps)]
     for item in args.set:
         extra += ["--set", item]
+    if args.tensorboard:
+        extra.append("--tensorboard")
     jobs = [(s, seed_command(args.method, s, outs[s], extra)) for s in seeds]
     log = lambda m: sys.stderr.write(m + "\n")  # noqa: E731
     if args.executor == "ray":

@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from auvctl.errors import UserError
 from auvctl.training.checkpoint import load_checkpoint, save_checkpoint
 from auvctl.training.runlog import EVAL_COLUMNS, append_row, resume_identity
 
@@ -44,6 +45,18 @@ class TrainerBase(ABC):
         torch.set_num_threads(cfg.torch_threads)
         self.wall = 0.0  # s of training (evaluations excluded where the trainer can)
         self.best_success = -1.0  # mean train-eval success of best_policy
+        self.tensorboard: Any = None  # a SummaryWriter once enable_tensorboard is called
+
+    def enable_tensorboard(self, logdir: Path) -> None:
+        """Also log the curves to TensorBoard in ``logdir`` (needs the ``tensorboard``
+        extra); the CSV files stay the record."""
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            raise UserError(
+                "--tensorboard needs TensorBoard: pip install 'auvctl[tensorboard]'"
+            ) from None
+        self.tensorboard = SummaryWriter(str(logdir))
 
     # ----------------------------------------------------------- subclass
     @property
@@ -88,8 +101,12 @@ class TrainerBase(ABC):
         (self.out / "config.json").write_text(json.dumps(self.cfg.as_dict(), indent=1) + "\n")
 
     def record_training(self, row: dict[str, Any]) -> None:
-        """One train.csv row (:attr:`train_columns`)."""
+        """One train.csv row (:attr:`train_columns`), and TensorBoard scalars if enabled."""
         append_row(self.out / "train.csv", self.train_columns, row)
+        if self.tensorboard is not None:
+            for k in self.train_columns:
+                if k not in ("update", "step") and isinstance(row[k], int | float):
+                    self.tensorboard.add_scalar(f"train/{k}", row[k], self.env_steps)
 
     def periodic_evaluation(self, update: int) -> float:
         """Evaluate, write eval.csv, log one line, export ``best_policy`` if it is the best
@@ -102,6 +119,12 @@ class TrainerBase(ABC):
                 {"update": update, "step": self.env_steps, "wall_s": round(self.wall, 3), **r},
             )
         mean_success = float(np.mean([r["success_rate"] for r in rows]))
+        if self.tensorboard is not None:
+            for r in rows:
+                for k in ("success_rate", "collision_rate", "mean_return"):
+                    self.tensorboard.add_scalar(f"eval/{r['scenario']}/{k}", r[k], self.env_steps)
+            self.tensorboard.add_scalar("eval/mean_success", mean_success, self.env_steps)
+            self.tensorboard.flush()
         self.log(
             f"update {update}, step {self.env_steps}: eval success "
             + ", ".join(f"{r['scenario']} {100 * r['success_rate']:.0f} %" for r in rows)
