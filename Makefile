@@ -51,15 +51,18 @@ heldout: setup
 	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
 	done
 
-# the committed results: main comparison, held-out runs, Fig. 5 curves, README tables
+# the committed results: main comparison, every training seed on the same episodes
+# (across-seed claims), held-out runs, Fig. 5 curves of every learned method, README tables
 # (results/ is made anew: a folder made by other code is never resumed into)
 results: setup
 	rm -rf results
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out results --no-progress
+	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods seeds --trajectories 0 \
+	  --out results/seeds --no-progress
 	$(MAKE) heldout HELDOUT_OUT=results/heldout
-	$(VENV)/bin/auvctl plot curves models/hdao/curves/seed* --out results/fig5_curves_hdao.png
-	$(VENV)/bin/auvctl plot curves models/ppo/curves/seed* --out results/fig5_curves_ppo.png
-	$(VENV)/bin/auvctl plot curves models/capf-td3/curves/seed* --out results/fig5_curves_capf-td3.png
+	for m in $(LEARNED); do \
+	  $(VENV)/bin/auvctl plot curves models/$$m/curves/seed* --out results/fig5_curves_$$m.png || exit 1; \
+	done
 	$(VENV)/bin/auvctl report results --readme README.md
 
 bench: setup
@@ -68,13 +71,18 @@ bench: setup
 clean:
 	rm -rf $(VENV) runs build *.egg-info src/*.egg-info
 
-# Train every learned method (resuming what is there) and ship the chosen weights to
-# models/.  Hours of CPU; interrupt and rerun at will: every run resumes.
-SEEDS_MAIN ?= 0 1 2
+# Train every learned method, five seeds each (resuming what is there), and ship: the
+# chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About
+# 2.5 hours on a 2-core machine; interrupt and rerun at will: every run resumes.
+LEARNED   := ppo hdao hdao-co hdao-dcpa hdao-tcpa capf-td3
+SEED_LIST ?= 0 1 2 3 4
+comma := ,
+empty :=
+space := $(empty) $(empty)
 weights: setup
-	for s in $(SEEDS_MAIN); do \
-	  for m in ppo capf-td3 hdao; do $(VENV)/bin/auvctl train $$m --seed $$s --resume || exit 1; done; \
+	for m in $(LEARNED); do \
+	  $(VENV)/bin/auvctl train $$m --seeds $(subst $(space),$(comma),$(SEED_LIST)) --resume || exit 1; \
 	done
-	for m in hdao-co hdao-dcpa hdao-tcpa; do $(VENV)/bin/auvctl train $$m --seed 0 --resume || exit 1; done
-	for m in ppo capf-td3 hdao; do $(VENV)/bin/auvctl ship $$m $(foreach s,$(SEEDS_MAIN),runs/train/$$m-seed$(s)) || exit 1; done
-	for m in hdao-co hdao-dcpa hdao-tcpa; do $(VENV)/bin/auvctl ship $$m runs/train/$$m-seed0 || exit 1; done
+	for m in $(LEARNED); do \
+	  $(VENV)/bin/auvctl ship $$m $(foreach s,$(SEED_LIST),runs/train/$$m-seed$(s)) || exit 1; \
+	done

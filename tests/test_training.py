@@ -1,4 +1,5 @@
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -147,6 +148,16 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
         dirs[1] / "policy.safetensors"
     ).read_bytes()
     assert make_ppo(weights=models / "ppo" / "policy").name == "ppo"
+    # every seed's own choice ships too: seed 0's final policy (0.6 > 0.5)
+    assert [(d["seed"], d["policy"]) for d in sel["seeds"]] == [(0, "policy"), (1, "policy")]
+    assert (models / "ppo" / "seeds" / "seed0" / "policy.safetensors").read_bytes() == (
+        dirs[0] / "policy.safetensors"
+    ).read_bytes()
+    monkeypatch.setenv("AUVCTL_MODELS", str(models))
+    from auvctl.evaluation.registry import resolve, seed_methods
+
+    assert seed_methods() == ["ppo-seed0", "ppo-seed1"]
+    assert resolve("ppo-seed1").make().weights_sha256
     from auvctl.commands.models import summary
 
     listed = summary(models)
@@ -186,3 +197,37 @@ def test_resume_from_a_damaged_checkpoint_is_one_line_and_changes_nothing(tmp_pa
     assert_user_error([*args, "--resume", "--steps", "500"], tmp_path,
                       match="checkpoint.json is incomplete or damaged (KeyError")  # fmt: skip
     assert ck.read_bytes() == before
+
+
+def test_train_seeds_runs_each_seed_resumably(tmp_path):
+    from conftest import assert_user_error
+
+    from auvctl.cli import main
+
+    tiny = ["--steps", "1", "--set", "rollout=64", "--set", "envs_per_scenario=1",
+            "--set", "eval_episodes=1", "--scenarios", "static"]  # fmt: skip
+    out = tmp_path / "t"
+    assert main(["train", "ppo", "--seeds", "0,2", "--out", str(out), *tiny]) == 0
+    for s in (0, 2):
+        cfg = json.loads((out / f"ppo-seed{s}" / "config.json").read_text())
+        assert cfg["seed"] == s and cfg["scenarios"] == ["static"]
+        assert (out / f"ppo-seed{s}" / "policy.safetensors").exists()
+    assert not (out / "ppo-seed1").exists()
+    assert_user_error(["train", "ppo", "--seeds", "0-2", "--out", str(out), *tiny], tmp_path,
+                      match="pass --resume")  # fmt: skip
+    assert main(["train", "ppo", "--seeds", "0-1", "--out", str(out), "--resume", *tiny]) == 0
+    assert (out / "ppo-seed1" / "policy.safetensors").exists()
+    for bad, why in (("0-x", "expected e.g. 0-4"), ("3-1", "ranges go up"), ("0-1000", "at most")):
+        assert_user_error(["train", "ppo", "--seeds", bad], tmp_path, match=why)
+
+
+def test_tensorboard_logging_is_an_option(tmp_path):
+    pytest.importorskip("tensorboard")
+    from auvctl.cli import main
+
+    d = tmp_path / "tb"
+    args = ["train", "ppo", "--steps", "1", "--out", str(d), "--set", "rollout=64", "--set",
+            "envs_per_scenario=1", "--set", "eval_episodes=1", "--tensorboard"]  # fmt: skip
+    assert main(args) == 0
+    assert list((d / "tensorboard").glob("events.out.tfevents.*"))
+    assert (d / "train.csv").exists()  # the CSV stays the record
