@@ -17,6 +17,7 @@ import numpy as np
 
 from auvctl.control.base import Controller
 from auvctl.env.config import make_config
+from auvctl.env.episode import play_episode
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.evaluation.metrics import Recorder, episode_metrics
 from auvctl.evaluation.registry import MethodSpec
@@ -69,12 +70,6 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
     """Play the episode; every failure of the controller is an outcome, never a crash."""
     wall0 = time.perf_counter()
     env, ctrl, rec = _setup(task)
-    obs, info = env.reset(seed=task.seed)
-    ctrl.reset(task.seed, {**info, "config": env.config})
-    rec.start(info)
-    act_ns: list[int] = []
-    env_ns = 0
-    outcome, reason = "running", ""
     traj_t, traj_x, traj_u, traj_obs = [], [], [], []
 
     def sample(inf: dict[str, Any]) -> None:
@@ -83,31 +78,26 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
         traj_u.append(inf["applied_input"].copy())
         traj_obs.append(inf["obstacles"]["pos"].copy())
 
-    if task.record_trajectory:
-        sample(info)
-    step = 0
-    while True:
-        t0 = time.perf_counter_ns()
-        try:
-            action = np.asarray(ctrl.act(obs, info), dtype=np.float64)
-        except Exception as exc:  # a controller must never take the harness down
-            outcome, reason = "controller_error", f"{type(exc).__name__}: {exc}"[:300]
-            break
-        t1 = time.perf_counter_ns()
-        act_ns.append(t1 - t0)
-        try:
-            obs, _, term, trunc, info = env.step(action)
-        except ValueError as exc:  # NaN or malformed action
-            outcome, reason = "controller_error", str(exc)[:300]
-            break
-        env_ns += time.perf_counter_ns() - t1
+    def on_reset(info: dict[str, Any]) -> None:
+        ctrl.reset(task.seed, {**info, "config": env.config})
+        rec.start(info)
+        if task.record_trajectory:
+            sample(info)
+
+    def on_step(step: int, info: dict[str, Any]) -> None:
         rec.record(info)
-        step += 1
         if task.record_trajectory and step % TRAJ_EVERY == 0:
             sample(info)
-        if term or trunc:
-            outcome = info["outcome"]
-            break
+
+    end = play_episode(
+        env,
+        lambda obs, info: np.asarray(ctrl.act(obs, info), dtype=np.float64),
+        task.seed,
+        on_reset,
+        on_step,
+    )
+    outcome, reason, step, info = end.outcome, end.reason, end.steps, end.info
+    act_ns, env_ns = end.act_ns, end.env_ns
     if task.record_trajectory and (step % TRAJ_EVERY != 0):
         sample(info)
     metrics = episode_metrics(rec, env.config.scenario.dt)

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, WrapperConfig
+from auvctl.env.episode import play_episode
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.seeds import episode_seed
 from auvctl.training.base import TrainerBase
@@ -199,21 +200,19 @@ class TD3Trainer(TrainerBase):
         """Deterministic policy on the first ``eval_episodes`` "train-eval" seeds."""
         rows = []
         actor = self.model.policy.actor
+
+        def act(obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+            with torch.no_grad():
+                return actor(torch.from_numpy(obs[None]))[0].numpy()
+
         for sc, env in zip(self.cfg.scenarios, self.eval_envs, strict=True):
-            succ = coll = 0
-            rets = []
-            for i in range(self.cfg.eval_episodes):
-                obs, _ = env.reset(seed=episode_seed("train-eval", 0, sc, i))
-                done, ret, info = False, 0.0, {}
-                while not done:
-                    with torch.no_grad():
-                        a = actor(torch.from_numpy(obs[None]))[0].numpy()
-                    obs, r, term, trunc, info = env.step(a)
-                    ret += r
-                    done = term or trunc
-                succ += info["outcome"] == "success"
-                coll += info["outcome"] == "collision"
-                rets.append(ret)
+            ends = [
+                play_episode(env, act, episode_seed("train-eval", 0, sc, i), catch=False)
+                for i in range(self.cfg.eval_episodes)
+            ]
+            succ = sum(e.outcome == "success" for e in ends)
+            coll = sum(e.outcome == "collision" for e in ends)
+            rets = [e.ret for e in ends]
             n = self.cfg.eval_episodes
             rows.append(
                 {
