@@ -99,6 +99,23 @@ def _bench_capf_td3(decisions: int) -> dict[str, Any]:
         }
 
 
+def _one(job: tuple[str, int, dict[str, Any] | None]) -> float:
+    import torch
+
+    torch.set_num_threads(1)
+    return float(_bench_ppo_family(*job)["env_steps_per_s"])
+
+
+def _in_parallel(
+    procs: int, method: str, updates: int, overrides: dict[str, Any] | None
+) -> list[float]:
+    """The PPO-family bench of ``method`` in ``procs`` processes started together."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(procs) as pool:
+        return pool.map(_one, [(method, updates, overrides)] * procs)
+
+
 def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any], str]:
     """Environment steps per second, including updates, and numpy decision time."""
     quick = bool(getattr(args, "quick", False))
@@ -126,6 +143,18 @@ def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any],
             f"{r['update_s']:.2f} s per update); one decision {r['decision_us']:.1f} us"
             f"{extra} (goal <= 50 us)"
         )
+    procs = int(getattr(args, "processes", 1) or 1)
+    if procs > 1:
+        lines.append(f"  {procs} processes at once (as {procs} seeds training side by side):")
+        res["parallel"] = {"processes": procs}
+        for method in ("ppo", "hdao"):
+            each = _in_parallel(procs, method, updates, overrides)
+            res["parallel"][method] = {"each": each, "total": sum(each)}
+            lines.append(
+                f"    {method}: {sum(each):,.0f} env-steps/s in all ("
+                + ", ".join(f"{v:,.0f}" for v in each)
+                + " each)"
+            )
     r = _bench_capf_td3(200 if quick else 2000)
     res["capf-td3"] = r
     lines.append(

@@ -35,6 +35,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         metavar="KEY=VALUE",
         help="bench train: a training setting of the PPO family (as auvctl train --set)",
     )
+    sp.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="bench train: also run the PPO-family figures in N processes at once (the "
+        "throughput of N seeds training side by side; default 1: off)",
+    )
     return run
 
 
@@ -42,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     target = TARGETS.get(args.target)
     if target is None:
         raise UserError(f"unknown bench target {args.target!r}; choose from {', '.join(TARGETS)}")
+    if not 1 <= args.processes <= 64:
+        raise UserError("--processes must be between 1 and 64")
     mod, func = target.split(":")
     result: dict[str, Any]
     result, text = getattr(importlib.import_module(mod), func)(args)
