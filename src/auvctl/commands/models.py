@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(
             f"| {r['method']} | {r['seed']} | {shipped} | "
-            f"{r['env_steps']:,} | {r['wall_s'] / 60:.0f} | "
+            f"{r['env_steps']:,} | {r['wall_s'] / 60:.1f} | "
             f"{100 * r['best_train_eval_success']:.0f} % ({r['best_step']:,}) | "
             f"{100 * r['final_train_eval_success']:.0f} % | {again or '-'} |"
         )
