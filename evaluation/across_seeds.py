@@ -9,7 +9,8 @@ compare's episodes (``auvctl compare --methods seeds``), summarised as in Agarwa
   interval from the stratified bootstrap (seeds resampled within each scenario).
 * Probability of improvement P(X > Y): per scenario the Mann-Whitney statistic
   U / (n_x n_y) of X's seeds against Y's (ties count one half), averaged over scenarios;
-  95 % interval from the stratified bootstrap of both methods' seeds independently.
+  95 % interval from the stratified bootstrap of both methods' seeds independently
+  (10,000 replications; rliable's ``get_interval_estimates`` defaults to 50,000).
   An across-seed claim that X is better than Y holds when the interval's lower end is
   above 0.5.
 
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as _st
 
-from auvctl.evaluation.registry import split_seed
+from auvctl.evaluation.registry import SEEDED, split_seed
 
 REPS = 10_000  # bootstrap replications
 LEVEL = 0.95
@@ -124,11 +125,11 @@ class SeedScores:
             if seed is not None:
                 seeded.setdefault(base, {}).setdefault(seed, []).append(r)
         by: dict[str, dict[int, list[dict[str, Any]]]] = {}
-        for r in rows:  # report order; methods without seeds: one row, seed -1
+        for r in rows:  # report order; methods that are not trained: one row, seed -1
             m = r["method"]
             if m in seeded:
                 by.setdefault(m, seeded[m])
-            else:
+            elif m not in SEEDED:
                 by.setdefault(m, {}).setdefault(-1, []).append(r)
         for m, seeds in seeded.items():
             by.setdefault(m, seeds)
@@ -142,7 +143,10 @@ class SeedScores:
         return sorted(self._rows.get(method, {}))
 
     def has(self, *methods: str) -> bool:
-        return all(m in self._rows for m in methods)
+        """Every method is there: a learned one with at least two training seeds."""
+        return all(
+            m in self._rows and (m not in SEEDED or len(self._rows[m]) >= 2) for m in methods
+        )
 
     def matrix(self, method: str, key: str = "success", scenarios: list[str] | None = None
                ) -> np.ndarray:  # fmt: skip

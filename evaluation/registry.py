@@ -86,15 +86,24 @@ def _entry_points() -> dict[str, str]:
 
 
 def available_methods() -> dict[str, str]:
-    """Every known method name -> target (built-ins first, then entry points)."""
+    """Every known method name -> target (built-ins first, then entry points; a plugin
+    may not take a name of the form ``LEARNED-seedS``, which names a training seed)."""
     methods = dict(BUILTIN)
     for name, target in _entry_points().items():
-        methods.setdefault(name, target)
+        if split_seed(name)[1] is None:
+            methods.setdefault(name, target)
     return methods
 
 
-#: the learned methods whose every training seed ships (``models/METHOD/seeds/seedS``)
-SEEDED = ("hdao", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa")
+def _seeded() -> tuple[str, ...]:
+    from auvctl.commands.train import TRAINERS
+
+    return tuple(m for m in BUILTIN if m in TRAINERS)
+
+
+#: the learned methods (``auvctl train``'s), whose every training seed ships
+#: (``models/METHOD/seeds/seedS``), in report order
+SEEDED = _seeded()
 _SEED_SUFFIX = re.compile(r"^(?P<base>.+)-seed(?P<seed>\d+)$")
 
 
@@ -108,14 +117,15 @@ def split_seed(name: str) -> tuple[str, int | None]:
 
 def seed_methods(models: Path | None = None) -> list[str]:
     """``METHOD-seedS`` for every shipped seed policy of every learned method, in order."""
-    from auvctl.training.models import models_dir
+    from auvctl.training.models import models_dir, seed_policy_path
 
     root = models or models_dir()
     out = []
     for m in SEEDED:
         seeds = sorted(int(p.name[4:]) for p in (root / m / "seeds").glob("seed*")
                        if p.name[4:].isdigit())  # fmt: skip
-        out += [f"{m}-seed{s}" for s in seeds]
+        out += [f"{m}-seed{s}" for s in seeds if seed_policy_path(m, s, root).with_suffix(
+            ".json").exists()]  # fmt: skip
     return out
 
 
@@ -124,11 +134,11 @@ def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
     a learned method with the policy of its training seed S."""
     methods = available_methods()
     base, seed = split_seed(name)
-    if seed is not None and base in methods:
-        from auvctl.training.models import models_dir
+    if name not in methods and seed is not None and base in methods:
+        from auvctl.training.models import seed_policy_path
 
-        weights = models_dir() / base / "seeds" / f"seed{seed}" / "policy"
-        return MethodSpec(name, methods[base], {"weights": str(weights), **(options or {})})
+        weights = str(seed_policy_path(base, seed))
+        return MethodSpec(name, methods[base], {"weights": weights, **(options or {})})
     if name not in methods:
         raise ValueError(f"unknown method {name!r}; known: {', '.join(methods)}")
     return MethodSpec(name, methods[name], dict(options or {}))

@@ -137,7 +137,13 @@ def seed_episodes(folder: Path, meta: dict[str, Any]) -> list[dict[str, Any]] | 
               + ", ".join(f"{k} {smeta.get(k)} vs {meta.get(k)}" for k in keys)
               + "); across-seed claims left out", file=sys.stderr)  # fmt: skip
         return None
-    return load_episodes(sub)
+    rows = load_episodes(sub)
+    main = {r["scenario"] for r in load_episodes(folder)}
+    if {r["scenario"] for r in rows} != main:
+        print(f"report: {sub} ran other scenarios than {folder}; across-seed claims left out",
+              file=sys.stderr)  # fmt: skip
+        return None
+    return rows
 
 
 def _seed(*parts: str) -> int:

@@ -147,10 +147,18 @@ def claim_hdao_always_avoids(ep: Episodes) -> Verdict:
     return Verdict(all(v == 100.0 for v in rates.values()), f"HDAO: {txt}")
 
 
+#: the methods the paper's Table 4 compares HDAO with
+_HIGH_SPEED_RIVALS = ("rmpc", "capf-td3")
+#: every other method of Tables 4-6 (the smallest-rudder claim)
+_RUDDER_OTHERS = ("rmpc", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa")
+
+
 def claim_only_hdao_at_high_speed(ep: Episodes) -> Verdict:
-    others = [m for m in ("rmpc", "capf-td3") if m in ep.methods]
+    others = [m for m in _HIGH_SPEED_RIVALS if m in ep.methods]
     if (miss := _need(ep, "hdao")) is not None or "high-speed" not in ep.scenarios:
         return Verdict(None, miss or "high-speed not run")
+    if not others:
+        return Verdict(None, f"not run: {', '.join(_HIGH_SPEED_RIVALS)}")
     checks = [_better_success(ep, "hdao", m, ["high-speed"]) for m in others]
     full = ep.rate("hdao", "high-speed") == 100.0
     v = _all_of(checks, "comparisons significant")
@@ -169,13 +177,11 @@ def _metric_claim(ep: Episodes, others: tuple[str, ...], key: str) -> Verdict:
 
 
 def claim_smallest_rudder(ep: Episodes) -> Verdict:
-    return _metric_claim(
-        ep, ("rmpc", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa"), "rud_tv_deg"
-    )
+    return _metric_claim(ep, _RUDDER_OTHERS, "rud_tv_deg")
 
 
 def claim_fastest(ep: Episodes) -> Verdict:
-    return _metric_claim(ep, ("rmpc", "capf-td3"), "time_s")
+    return _metric_claim(ep, _HIGH_SPEED_RIVALS, "time_s")
 
 
 def _beats(other: str) -> Callable[[Episodes], Verdict]:
@@ -199,7 +205,7 @@ def _seed_need(sc: SeedScores | None, *methods: str) -> str | None:
     if sc is None:
         return "no seed run (auvctl compare --methods seeds)"
     missing = [m for m in methods if not sc.has(m)]
-    return f"not run: {', '.join(missing)}" if missing else None
+    return f"fewer than 2 seeds run: {', '.join(missing)}" if missing else None
 
 
 def _seeds_better(sc: SeedScores, a: str, others: list[str], key: str,
@@ -225,7 +231,9 @@ def seeds_always_avoid(sc: SeedScores | None) -> Verdict:
 def seeds_only_hdao_high(sc: SeedScores | None) -> Verdict:
     if (miss := _seed_need(sc, "hdao")) is not None or "high-speed" not in sc.scenarios:
         return Verdict(None, miss or "high-speed not run")
-    others = [m for m in ("rmpc", "capf-td3") if sc.has(m)]
+    others = [m for m in _HIGH_SPEED_RIVALS if sc.has(m)]
+    if not others:
+        return Verdict(None, f"not run: {', '.join(_HIGH_SPEED_RIVALS)}")
     v = _seeds_better(sc, "hdao", others, "success", ["high-speed"])
     j = sc.scenarios.index("high-speed")
     med = float(np.nanmedian(sc.matrix("hdao")[:, j]))
@@ -254,8 +262,6 @@ def _seeds_beats(other: str) -> Callable[[SeedScores | None], Verdict]:
     return check
 
 
-_RUDDER_OTHERS = ("rmpc", "capf-td3", "hdao-co", "ppo", "hdao-dcpa", "hdao-tcpa")
-
 #: (claim, where the paper makes it, test on the shipped policies' paired episodes,
 #: test across training seeds)
 CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
@@ -271,7 +277,7 @@ CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
     ("HDAO has the smallest rudder variation", "Tables 4-6", claim_smallest_rudder,
      _seeds_metric(_RUDDER_OTHERS, "rud_tv_deg")),
     ("HDAO reaches the goal sooner than RMPC and C-APF-TD3", "Table 4", claim_fastest,
-     _seeds_metric(("rmpc", "capf-td3"), "time_s")),
+     _seeds_metric(_HIGH_SPEED_RIVALS, "time_s")),
     ("The hierarchy makes HDAO work: HDAO avoids more than flat PPO", "Table 5", _beats("ppo"),
      _seeds_beats("ppo")),
     ("CTI makes HDAO work: HDAO avoids more than HDAO-CO", "Table 5", _beats("hdao-co"),
@@ -284,10 +290,14 @@ CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
 
 
 def _combined(a: Verdict, b: Verdict) -> str:
-    """A claim holds only where both tests say so."""
-    if a.holds is None or b.holds is None:
-        return a.word if b.holds is None else "not tested across seeds"
-    return "holds" if a.holds and b.holds else "does not hold"
+    """A claim holds only where both tests say so (``a`` per episode, ``b`` across seeds)."""
+    if a.holds is False or b.holds is False:
+        return "does not hold"
+    if a.holds is None:
+        return "not tested"
+    if b.holds is None:
+        return "holds per episode; not tested across seeds"
+    return "holds"
 
 
 def evaluate_claims(

@@ -112,6 +112,24 @@ def reevaluate(
     return {sc: wins[sc] / episodes for sc in scenarios}
 
 
+def _copy_seed_choices(
+    scores: list[dict[str, Any]], cands: list[dict[str, Any]], models: Path, method: str
+) -> dict[int, dict[str, Any]]:
+    """Every run's own choice by the same rule, to ``models/METHOD/seeds/seedS/policy.*``."""
+    from auvctl.training.models import seed_policy_path
+
+    per_seed = {}
+    for s in scores:
+        own = max((c for c in cands if c["run"] == s["run"]),
+                  key=lambda c: (c["mean_success"], c["order"]))  # fmt: skip
+        per_seed[s["seed"]] = own
+        stem = seed_policy_path(method, s["seed"], models)
+        stem.parent.mkdir(parents=True)
+        for ext in ("json", "safetensors"):
+            shutil.copyfile(Path(s["run"]) / f"{own['policy']}.{ext}", f"{stem}.{ext}")
+    return per_seed
+
+
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise UserError("--episodes must be at least 1")
@@ -120,6 +138,10 @@ def run(args: argparse.Namespace) -> int:
     wrong = [s for s in scores if s["method"] != args.method]
     if wrong:
         raise UserError(f"{wrong[0]['run']} trained {wrong[0]['method']!r}, not {args.method!r}")
+    seeds = [s["seed"] for s in scores]
+    if len(set(seeds)) < len(seeds):
+        dup = next(sd for sd in seeds if seeds.count(sd) > 1)
+        raise UserError(f"two of the runs trained seed {dup}; give each seed's run once")
     cands = []
     for s in scores:
         cfg = json.loads((Path(s["run"]) / "config.json").read_text())
@@ -151,15 +173,7 @@ def run(args: argparse.Namespace) -> int:
     src = Path(chosen["run"])
     for ext in ("json", "safetensors"):
         shutil.copyfile(src / f"{chosen['policy']}.{ext}", dest / f"policy.{ext}")
-    per_seed = {}
-    for s in scores:  # every run's own choice, by the same rule
-        own = max((c for c in cands if c["run"] == s["run"]),
-                  key=lambda c: (c["mean_success"], c["order"]))  # fmt: skip
-        per_seed[s["seed"]] = own
-        d = dest / "seeds" / f"seed{s['seed']}"
-        d.mkdir(parents=True)
-        for ext in ("json", "safetensors"):
-            shutil.copyfile(Path(s["run"]) / f"{own['policy']}.{ext}", d / f"policy.{ext}")
+    per_seed = _copy_seed_choices(scores, cands, Path(args.models), args.method)
     for s in scores:
         c = dest / "curves" / f"seed{s['seed']}"
         c.mkdir()

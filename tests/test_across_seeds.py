@@ -69,6 +69,25 @@ def test_claims_are_decided_per_episode_and_across_seeds():
     ]
     assert per_ep.holds and not across.holds
     assert evaluate_claims(main)[0][3].holds is None  # no seed run: not tested
+    # one seed of a learned method is not an across-seed test; the shipped policy's rows
+    # never stand in for the missing seeds
+    one = _rows("hdao-seed0", (1, 1, 1)) + [
+        r for s in range(4) for r in _rows(f"ppo-seed{s}", (0.5, 0.5, 0.5))
+    ]
+    across = {c[0]: c[3] for c in evaluate_claims(main, one)}[
+        "The hierarchy makes HDAO work: HDAO avoids more than flat PPO"
+    ]
+    assert across.holds is None and "fewer than 2 seeds run: hdao" in across.evidence
+
+
+def test_the_verdict_needs_both_tests():
+    from auvctl.evaluation.reproduction import Verdict, _combined
+
+    yes, no, untested = Verdict(True, ""), Verdict(False, ""), Verdict(None, "")
+    assert _combined(yes, yes) == "holds"
+    assert _combined(yes, no) == _combined(no, yes) == _combined(no, untested) == "does not hold"
+    assert _combined(yes, untested) == "holds per episode; not tested across seeds"
+    assert _combined(untested, yes) == "not tested"
 
 
 def test_seed_scores_join_fixed_methods_with_one_row():

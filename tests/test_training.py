@@ -38,8 +38,11 @@ def test_resume_equals_an_uninterrupted_run(tmp_path):
     a.train()
     b = Trainer(cfg, tmp_path / "b", log=lambda m: None)
     b.train(total_steps=512)  # stops after 2 updates, with a checkpoint
+    with (tmp_path / "b" / "train.csv").open("a") as fh:  # a row written after it
+        fh.write("3,768" + ",0" * 9 + "\n")
     c = Trainer(cfg, tmp_path / "b", log=lambda m: None)
     c.load()
+    assert ",768," not in (tmp_path / "b" / "train.csv").read_text()  # dropped on resume
     assert c.step == b.step == 512
     c.train()
     for (ka, va), (kc, vc) in zip(
@@ -47,6 +50,9 @@ def test_resume_equals_an_uninterrupted_run(tmp_path):
     ):
         assert ka == kc and torch.equal(va, vc), ka
     assert (tmp_path / "a" / "train.csv").read_text().splitlines()[-1].split(",")[1] == "1024"
+    steps = [ln.split(",")[1] for ln in (tmp_path / "b" / "train.csv").read_text().splitlines()]
+    assert steps == [ln.split(",")[1] for ln in (tmp_path / "a" / "train.csv").read_text()
+                     .splitlines()]  # fmt: skip
 
 
 def test_exported_policy_acts_like_the_actor(tmp_path):
@@ -217,8 +223,14 @@ def test_train_seeds_runs_each_seed_resumably(tmp_path):
                       match="pass --resume")  # fmt: skip
     assert main(["train", "ppo", "--seeds", "0-1", "--out", str(out), "--resume", *tiny]) == 0
     assert (out / "ppo-seed1" / "policy.safetensors").exists()
-    for bad, why in (("0-x", "expected e.g. 0-4"), ("3-1", "ranges go up"), ("0-1000", "at most")):
+    for bad, why in (("0-x", "expected e.g. 0-4"), ("3-1", "ranges go up"),
+                     ("0-1000000000", "at most")):  # fmt: skip
         assert_user_error(["train", "ppo", "--seeds", bad], tmp_path, match=why)
+    assert_user_error(["train", "ppo", "--seeds", "0-1", "--seed", "3"], tmp_path,
+                      match="not both")  # fmt: skip
+    assert_user_error(["train", "ppo", "--seeds", "0-1", "--set", "nope=1"], tmp_path,
+                      match="unknown training setting 'nope'")  # fmt: skip
+    assert_user_error(["train", "ppo", "--workers", "2"], tmp_path, match="go with --seeds")
 
 
 def test_tensorboard_logging_is_an_option(tmp_path):

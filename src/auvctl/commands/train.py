@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from auvctl.errors import UserError
 from auvctl.training.runlog import parse_sets
@@ -31,7 +33,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("method", help=f"what to train: {', '.join(TRAINERS)}")
     sp.add_argument("--scenarios", default="all", help="comma-separated training scenarios, or all")
     sp.add_argument("--steps", type=int, default=None, help="total environment steps")
-    sp.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    sp.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     sp.add_argument(
         "--seeds",
         default=None,
@@ -45,6 +47,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument(
         "--executor",
         default="process",
+        choices=("process", "ray"),
         help="with --seeds: process (default, this machine) or ray (RAY_ADDRESS: a cluster)",
     )
     sp.add_argument("--out", default=None, help="folder (default runs/train/METHOD-seedS)")
@@ -70,9 +73,38 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     return run
 
 
+def run_folder(parent: Path, method: str, seed: int) -> Path:
+    """Where seed ``seed`` of ``method`` trains: ``parent/METHOD-seedS``."""
+    return parent / f"{method}-seed{seed}"
+
+
+def _scenarios(text: str) -> tuple[str, ...]:
+    from auvctl.world.scenarios import SCENARIOS
+
+    if text == "all":
+        return tuple(SCENARIOS)
+    scen = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [s for s in scen if s not in SCENARIOS]
+    if bad or not scen:
+        raise UserError(
+            f"unknown scenario {bad[0] if bad else ''!r}; choose from {', '.join(SCENARIOS)} or all"
+        )
+    return scen
+
+
+def _build(args: argparse.Namespace, seed: int, scen: tuple[str, ...], out: Path) -> Any:
+    """The method's trainer (its configuration checked: a bad ``--set`` is one line)."""
+    module, func = TRAINERS[args.method].split(":")
+    build = getattr(importlib.import_module(module), func)
+    try:
+        return build(args.method, seed, scen, args.steps, out,
+                     lambda m: sys.stderr.write(m + "\n"), parse_sets(args.set))  # fmt: skip
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"--set: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from auvctl.training.checkpoint import CheckpointError
-    from auvctl.world.scenarios import SCENARIOS
 
     if args.method not in TRAINERS:
         raise UserError(
@@ -80,43 +112,23 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.steps is not None and args.steps < 1:
         raise UserError("--steps must be at least 1")
-    if args.seed < 0:
+    if args.seed is not None and args.seed < 0:
         raise UserError("--seed must be non-negative")
+    scen = _scenarios(args.scenarios)
+    if args.tensorboard and importlib.util.find_spec("tensorboard") is None:
+        raise UserError("--tensorboard needs TensorBoard: pip install 'auvctl[tensorboard]'")
     if args.seeds is not None:
-        return _run_seeds(args)
-    if args.scenarios == "all":
-        scen = tuple(SCENARIOS)
-    else:
-        scen = tuple(s.strip() for s in args.scenarios.split(",") if s.strip())
-        bad = [s for s in scen if s not in SCENARIOS]
-        if bad or not scen:
-            raise UserError(
-                f"unknown scenario {bad[0] if bad else ''!r}; choose from "
-                f"{', '.join(SCENARIOS)} or all"
-            )
-    out = Path(args.out or f"runs/train/{args.method}-seed{args.seed}")
+        return _run_seeds(args, scen)
+    if args.workers or args.executor != "process":
+        raise UserError("--workers and --executor go with --seeds")
+    seed = args.seed or 0
+    out = Path(args.out) if args.out else run_folder(Path("runs/train"), args.method, seed)
     if not args.resume and (out / "checkpoint.json").exists():
         raise UserError(
             f"{out} already holds a training run; pass --resume to continue it "
             "or choose another --out"
         )
-    module, func = TRAINERS[args.method].split(":")
-    build = getattr(importlib.import_module(module), func)
-    overrides = parse_sets(args.set)
-    try:
-        trainer = build(
-            args.method,
-            args.seed,
-            scen,
-            args.steps,
-            out,
-            lambda m: sys.stderr.write(m + "\n"),
-            overrides,
-        )
-    except (TypeError, ValueError) as exc:
-        raise UserError(f"--set: {exc}") from None
-    if args.tensorboard:
-        trainer.enable_tensorboard(out / "tensorboard")
+    trainer = _build(args, seed, scen, out)
     if args.resume and (out / "checkpoint.json").exists():
         try:
             trainer.load()
@@ -129,7 +141,12 @@ def run(args: argparse.Namespace) -> int:
                 "another copy, or train into a new --out"
             ) from None
         sys.stderr.write(f"resumed at step {trainer.env_steps}\n")
-    trainer.train()
+    if args.tensorboard:
+        trainer.enable_tensorboard(out / "tensorboard")
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
     print(
         f"train: {args.method} reached step {trainer.env_steps} in {trainer.wall:.0f} s; "
         f"policy in {out}/policy.json, curves in {out}/train.csv and {out}/eval.csv"
@@ -137,25 +154,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_seeds(args: argparse.Namespace) -> int:
+def _run_seeds(args: argparse.Namespace, scen: tuple[str, ...]) -> int:
     """``--seeds``: one resumable single-seed run per seed, in parallel."""
     import os
 
     from auvctl.training.seeds import parse_seeds, run_local, run_ray, seed_command
 
     seeds = parse_seeds(args.seeds)
-    if args.executor not in ("process", "ray"):
-        raise UserError(f"unknown --executor {args.executor!r}; choose process or ray")
+    if args.seed is not None:
+        raise UserError("give --seed or --seeds, not both")
     if args.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
-    parent = Path(args.out or "runs/train")
-    outs = {s: parent / f"{args.method}-seed{s}" for s in seeds}
+    parent = Path(args.out or "runs/train").resolve()  # absolute: Ray workers share it
+    outs = {s: run_folder(parent, args.method, s) for s in seeds}
     held = [str(o) for o in outs.values() if (o / "checkpoint.json").exists()]
     if held and not args.resume:
         raise UserError(
             f"{held[0]} already holds a training run; pass --resume to continue "
             f"{'them' if len(held) > 1 else 'it'} or choose another --out"
         )
+    _build(args, seeds[0], scen, outs[seeds[0]])  # the configuration, checked once here
     extra = [] if args.scenarios == "all" else ["--scenarios", args.scenarios]
     if args.steps is not None:
         extra += ["--steps", str(args.steps)]
@@ -168,12 +186,15 @@ def _run_seeds(args: argparse.Namespace) -> int:
     if args.executor == "ray":
         codes = run_ray(jobs, log)
     else:
-        workers = args.workers or min(len(seeds), os.cpu_count() or 1)
-        codes = run_local(jobs, workers, log)
+        codes = run_local(jobs, args.workers or min(len(seeds), os.cpu_count() or 1), log)
     failed = sorted(s for s, c in codes.items() if c != 0)
+    mistakes = sorted(s for s in failed if codes[s] == 2)  # a user error: rerunning won't help
     print(
         f"train: {args.method} seeds {', '.join(map(str, seeds))}: "
-        f"{len(seeds) - len(failed)} finished in {parent}/{args.method}-seedS"
-        + (f"; failed: {', '.join(map(str, failed))} (rerun to resume)" if failed else "")
-    )
-    return 1 if failed else 0
+        f"{len(seeds) - len(failed)} finished in {run_folder(parent, args.method, 0).parent}"
+        + (f"; seed(s) {', '.join(map(str, mistakes))} stopped at an error (the [seed S] "
+           "lines above say which)" if mistakes else "")
+        + (f"; seed(s) {', '.join(str(s) for s in failed if s not in mistakes)} failed "
+           "(rerun with --resume to continue)" if set(failed) - set(mistakes) else "")
+    )  # fmt: skip
+    return 2 if mistakes else (1 if failed else 0)

@@ -95,6 +95,12 @@ class TrainerBase(ABC):
         return {}
 
     # --------------------------------------------------------- shared work
+    def close(self) -> None:
+        """Flush and close what the run holds open (TensorBoard)."""
+        if self.tensorboard is not None:
+            self.tensorboard.close()
+            self.tensorboard = None
+
     def begin(self, total: int) -> None:
         """Create the run folder and write ``config.json``."""
         self.out.mkdir(parents=True, exist_ok=True)
@@ -138,7 +144,7 @@ class TrainerBase(ABC):
         """Write the checkpoint ``out/name.{json,safetensors}``."""
         tensors, meta = self.training_state()
         meta = {"config": self.cfg.as_dict(), "obs_dim": self.obs_dim, **meta}
-        meta.update({"wall_s": self.wall, "best_success": self.best_success})
+        meta.update(dict(zip(BASE_STATE, (self.wall, self.best_success), strict=True)))
         return save_checkpoint(self.out / name, tensors, meta)
 
     def load(self, name: str = "checkpoint") -> None:
@@ -152,8 +158,24 @@ class TrainerBase(ABC):
                 f"{self.out} was trained with another configuration; use another --out"
             )
         self.restore_training_state(tensors, meta)
-        self.wall = float(meta["wall_s"])
-        self.best_success = float(meta["best_success"])
+        self.wall = float(meta[BASE_STATE[0]])
+        self.best_success = float(meta[BASE_STATE[1]])
+        self._trim_curves()
+
+    def _trim_curves(self) -> None:
+        """Drop curve rows written after the checkpoint (a run stopped between checkpoints
+        repeats them on resume; the curves must not hold them twice)."""
+        for name in ("train.csv", "eval.csv"):
+            path = self.out / name
+            if not path.exists():
+                continue
+            lines = path.read_text().splitlines(keepends=True)
+            if not lines:
+                continue
+            col = lines[0].rstrip("\n").split(",").index("step")
+            keep = [ln for ln in lines[1:] if int(ln.split(",")[col]) <= self.env_steps]
+            if len(keep) < len(lines) - 1:
+                path.write_text(lines[0] + "".join(keep))
 
     def export_policy(self, name: str) -> Path:
         """``out/name.*``: :meth:`policy_tensors` and the configuration."""

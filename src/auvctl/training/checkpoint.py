@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import platform
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -92,8 +93,15 @@ def save_checkpoint(base: str | Path, tensors: dict[str, Any], meta: dict[str, A
     for p in (tmp_st, tmp_js):
         with p.open("rb") as fh:
             os.fsync(fh.fileno())
-    os.replace(tmp_st, st_path)
-    os.replace(tmp_js, js_path)
+    # the two renames are one commit: Ctrl-C or a terminating parent waits until both are done
+    # (a tensor file beside an older sidecar would fail its hash check and never resume)
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        os.replace(tmp_st, st_path)
+        os.replace(tmp_js, js_path)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
     return js_path
 
 

@@ -16,3 +16,9 @@ def models_dir() -> Path:
 def policy_path(method: str, weights: str | Path | None = None) -> Path:
     """The checkpoint stem of ``method``'s policy (``weights`` overrides)."""
     return Path(weights) if weights else models_dir() / method / "policy"
+
+
+def seed_policy_path(method: str, seed: int, models: Path | None = None) -> Path:
+    """The checkpoint stem of training seed ``seed``'s own policy of ``method``
+    (``models/METHOD/seeds/seedS/policy``, written by ``auvctl ship``)."""
+    return (models or models_dir()) / method / "seeds" / f"seed{seed}" / "policy"

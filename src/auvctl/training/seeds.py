@@ -33,6 +33,8 @@ def parse_seeds(text: str) -> list[int]:
             raise UserError(f"--seeds {text!r}: expected e.g. 0-4 or 0,2,5") from None
         if a < 0 or b < a:
             raise UserError(f"--seeds {text!r}: ranges go up from 0 (e.g. 0-4)")
+        if b - a + 1 > MAX_SEEDS or len(seeds) + b - a + 1 > 2 * MAX_SEEDS:
+            raise UserError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds per command")
         seeds.update(range(a, b + 1))
         if len(seeds) > MAX_SEEDS:
             raise UserError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds per command")
@@ -45,15 +47,20 @@ def seed_command(method: str, seed: int, out: Path, extra: list[str]) -> list[st
             str(out), "--resume", *extra]  # fmt: skip
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: Linux sends it SIGTERM when the parent dies."""
+def _death_signal() -> Callable[[], None] | None:
+    """A ``preexec_fn`` that makes Linux send the child SIGTERM when the parent dies
+    (looked up here, in the parent: the child only calls it)."""
+    if not sys.platform.startswith("linux"):
+        return None
     try:
         import ctypes
         import signal
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):  # pragma: no cover
+        return None
+    sig = int(signal.SIGTERM)
+    return lambda: prctl(1, sig)  # PR_SET_PDEATHSIG
 
 
 def _pump(proc: subprocess.Popen[str], prefix: str, log: Callable[[str], None]) -> None:
@@ -69,6 +76,7 @@ def run_local(
     ``log`` prefixed ``[seed S]``.  Returns each seed's exit code."""
     codes: dict[int, int] = {}
     pending = list(jobs)
+    preexec = _death_signal()
     running: list[tuple[int, subprocess.Popen[str], threading.Thread]] = []
     try:
         while pending or running:
@@ -76,7 +84,7 @@ def run_local(
                 seed, cmd = pending.pop(0)
                 proc = subprocess.Popen(
                     cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                    preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+                    preexec_fn=preexec,
                 )  # fmt: skip
                 th = threading.Thread(target=_pump, args=(proc, f"[seed {seed}]", log))
                 th.start()
