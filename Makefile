@@ -63,6 +63,8 @@ results: setup
 	for m in $(LEARNED); do \
 	  $(VENV)/bin/auvctl plot curves models/$$m/curves/seed* --out results/fig5_curves_$$m.png || exit 1; \
 	done
+	$(VENV)/bin/auvctl plot curves $(foreach m,$(PPO_FAMILY),models/$(m)/curves/seed*) \
+	  --out results/fig5_curves_ppo_family.png
 	$(VENV)/bin/auvctl report results --readme README.md
 
 bench: setup
@@ -74,7 +76,8 @@ clean:
 # Train every learned method, five seeds each (resuming what is there), and ship: the
 # chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About
 # 2.5 hours on a 2-core machine; interrupt and rerun at will: every run resumes.
-LEARNED   := ppo hdao hdao-co hdao-dcpa hdao-tcpa capf-td3
+PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa
+LEARNED   := $(PPO_FAMILY) capf-td3
 SEED_LIST ?= 0 1 2 3 4
 comma := ,
 empty :=

@@ -75,6 +75,8 @@ def plot_curves(folders: list[Path], out: Path) -> Path:
             x = np.array(steps)
             for row, vals, scale in ((0, ret, 1.0), (1, suc, 100.0)):
                 m, lo, hi = _band(vals * scale)
+                if row == 1:  # a success rate stays within 0-100 %
+                    lo, hi = np.clip(lo, 0.0, 100.0), np.clip(hi, 0.0, 100.0)
                 ax = axes[row, j]
                 ax.plot(x, m, label=f"{method} ({len(rs)} seed{'s' if len(rs) > 1 else ''})")
                 ax.fill_between(x, lo, hi, alpha=0.2)
@@ -83,6 +85,8 @@ def plot_curves(folders: list[Path], out: Path) -> Path:
         axes[1, j].set_ylabel("evaluation success (%)")
         axes[1, j].set_xlabel("environment steps")
         axes[0, j].legend(fontsize=8)
+    fig.suptitle("periodic evaluation on the train-eval seeds: mean over training seeds, "
+                 "band = 95 % t-interval of the mean", fontsize=9)  # fmt: skip
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
