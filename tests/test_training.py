@@ -164,8 +164,9 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
 
     assert seed_methods() == ["ppo-seed0", "ppo-seed1"]
     assert resolve("ppo-seed1").make().weights_sha256
-    from auvctl.commands.models import summary
+    from auvctl.commands.models import per_method, summary
 
+    assert per_method(models)[2] == "| ppo | 2 | 60.0, 90.0 | 75.0 | 1, policy, 90.0 |"
     listed = summary(models)
     assert [r["seed"] for r in listed if r["shipped"]] == [1] and listed[0]["env_steps"] == 512
     from conftest import assert_user_error

@@ -15,7 +15,37 @@ from auvctl.training.models import models_dir
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("--models", default=None, help="models folder (default: the repository's)")
     sp.add_argument("--json", action="store_true", help="print JSON")
+    sp.add_argument(
+        "--per-method",
+        action="store_true",
+        help="one row per method: every seed's own choice (ship's rule) and the shipped one",
+    )
     return run
+
+
+def per_method(folder: Path) -> list[str]:
+    """Markdown rows: each method's seeds by ship's re-evaluation (their own choice)."""
+    import statistics
+
+    out = [
+        "| method | seeds | each seed's own choice, mean success % (ship's re-evaluation) "
+        "| median seed % | shipped: seed, policy, % |",
+        "|---|---|---|---|---|",
+    ]
+    for sel_path in sorted(folder.glob("*/selection.json")):
+        sel = json.loads(sel_path.read_text())
+        own = {d["seed"]: d["mean_success"] for d in sel.get("seeds", [])}
+        if not own:  # shipped before every seed's choice was kept
+            own = {c["seed"]: max(r["mean_success"] for r in c["reevaluated"])
+                   for c in sel["candidates"] if c.get("reevaluated")}  # fmt: skip
+        vals = [own[k] for k in sorted(own)]
+        out.append(
+            f"| {sel_path.parent.name} | {len(vals)} | "
+            + ", ".join(f"{100 * v:.1f}" for v in vals)
+            + f" | {100 * statistics.median(vals):.1f} | {sel['chosen_seed']}, "
+            f"{sel['chosen_policy']}, {100 * sel['chosen_mean_success']:.1f} |"
+        )
+    return out
 
 
 def _last_wall(curves: Path) -> tuple[float, int]:
@@ -62,6 +92,9 @@ def summary(folder: Path) -> list[dict[str, Any]]:
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.models) if args.models else models_dir()
     rows = summary(folder)
+    if args.per_method:
+        print("\n".join(per_method(folder)))
+        return 0
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
