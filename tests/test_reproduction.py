@@ -37,9 +37,12 @@ def test_report_regenerates_the_committed_results(tmp_path):
     _copy_inputs(RESULTS, out)
     for d in sorted((RESULTS / "heldout").glob("*/episodes.csv")):
         _copy_inputs(d.parent, out / "heldout" / d.parent.name)
+    assert (RESULTS / "seeds" / "episodes.csv").exists(), "the across-seed run is committed"
+    _copy_inputs(RESULTS / "seeds", out / "seeds")
     from auvctl.cli import main
 
     assert main(["report", str(out)]) == 0
+    assert "Across training seeds" in (out / "reproduction.md").read_text()
     for f in (*REGENERATED, "report.md", "reproduction.md"):
         assert (out / f).read_bytes() == (RESULTS / f).read_bytes(), f
     for d in sorted((RESULTS / "heldout").glob("*/summary.csv")):
