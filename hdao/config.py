@@ -48,6 +48,11 @@ class TrainConfig:
     torch_threads: int = 1
     env: dict[str, Any] = field(default_factory=dict)  # environment keywords (risk, ...)
     lambda_fin_rate: float = 0.0  # per rad of fin movement, low level / flat (docs/training.md)
+    # CAPS (Mysore et al., ICRA 2021) on the low level's mean action, added to the policy
+    # loss: caps_temporal * |mu(s_t) - mu(s_t+1)| + caps_spatial * |mu(s) - mu(s + N(0, sigma))|
+    caps_temporal: float = 0.0
+    caps_spatial: float = 0.0
+    caps_sigma: float = 0.05  # in normalised-observation units
     # --- HDAO (unused when hierarchical is False)
     hierarchical: bool = False
     macro_steps: int = 10  # T: high-level period in low-level steps

@@ -220,6 +220,7 @@ class PPOTrainer(TrainerBase):
         batch: dict[str, Any] = buf.batch(ag.value(ag.low_input(obs, hs, x_all)), cfg.gamma,
                                           cfg.gae_lambda)  # fmt: skip
         batch["finished"] = finished
+        batch["next"] = buf.next_index()
         if macro is not None:  # the macro steps still open are closed as truncated
             idx = np.flatnonzero(~hs.need)
             if len(idx):
@@ -293,10 +294,14 @@ class PPOTrainer(TrainerBase):
         s = PPOSettings(cfg.epochs, cfg.batch_size, cfg.clip, cfg.ent_coef, cfg.max_grad_norm)
         b = {k: torch.from_numpy(batch[k]) for k in ("obs", "act", "logp", "adv", "ret")}
 
+        nxt = torch.from_numpy(batch["next"])
+
         def low_policy(mb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
             mean, log_std = ag.actor(b["obs"][mb])
             logp = GaussianActor.log_prob(mean, log_std, b["act"][mb])
             pg, kl = surrogate(logp, b["logp"][mb], b["adv"][mb], cfg.clip)
+            if cfg.caps_temporal > 0.0 or cfg.caps_spatial > 0.0:
+                pg = pg + self._caps(b["obs"], mb, mean, nxt)
             return pg, GaussianActor.entropy(log_std).mean(), kl
 
         def low_value(mb: torch.Tensor) -> torch.Tensor:
@@ -324,6 +329,24 @@ class PPOTrainer(TrainerBase):
                         ag.opt_ah, ag.opt_ch, s, self.rng)  # fmt: skip
         stats.update({f"high_{k}": v for k, v in hs.items()})
         return stats
+
+    def _caps(
+        self, obs: torch.Tensor, mb: torch.Tensor, mean: torch.Tensor, nxt: torch.Tensor
+    ) -> torch.Tensor:
+        """CAPS smoothness terms on the low level's mean action (Mysore et al. 2021):
+        temporal, to the same environment's next decision; spatial, to a perturbed input."""
+        cfg, loss = self.cfg, torch.zeros(())
+        if cfg.caps_temporal > 0.0:
+            nx = nxt[mb]
+            ok = nx >= 0
+            if ok.any():
+                mean_next = self.agent.actor(obs[nx[ok]])[0]
+                loss = loss + cfg.caps_temporal * (mean[ok] - mean_next).norm(dim=-1).mean()
+        if cfg.caps_spatial > 0.0:
+            x = obs[mb]
+            near = self.agent.actor(x + cfg.caps_sigma * torch.randn_like(x))[0]
+            loss = loss + cfg.caps_spatial * (mean - near).norm(dim=-1).mean()
+        return loss
 
     # --------------------------------------------------------- evaluation
     def evaluate(self) -> list[dict[str, Any]]:

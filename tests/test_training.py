@@ -244,3 +244,30 @@ def test_tensorboard_logging_is_an_option(tmp_path):
     assert main(args) == 0
     assert list((d / "tensorboard").glob("events.out.tfevents.*"))
     assert (d / "train.csv").exists()  # the CSV stays the record
+
+
+def test_rollout_next_index_stops_at_episode_ends():
+    from auvctl.training.buffers import RolloutBuffer
+
+    buf = RolloutBuffer(3, 2, 1, 1)
+    z = np.zeros(2)
+    for t in range(3):
+        end = np.array([t == 0, False])
+        buf.add(t, np.zeros((2, 1)), np.zeros((2, 1)), z, z, z, end | (t == 1), end)
+    # flat index t * n + i; a macro-step end (t = 1) is no episode end
+    assert buf.next_index().tolist() == [-1, 3, 4, 5, -1, -1]
+
+
+def test_caps_temporal_term_is_the_distance_to_the_next_decision(tmp_path):
+    tr = Trainer(_small(total_steps=256, caps_temporal=2.0), tmp_path / "c", log=lambda m: None)
+    batch = tr.collect()
+    obs, nxt = torch.from_numpy(batch["obs"]), torch.from_numpy(batch["next"])
+    mb = torch.arange(len(obs))
+    with torch.no_grad():
+        mean = tr.agent.actor(obs)[0]
+        got = tr._caps(obs, mb, mean, nxt)
+    ok = nxt >= 0
+    assert 0 < ok.sum() < len(obs)
+    ref = 2.0 * (mean[ok] - mean[nxt[ok]]).norm(dim=-1).mean()
+    assert got > 0 and torch.allclose(got, ref)
+    assert np.isfinite(tr.learn(batch)["policy_loss"])

@@ -54,6 +54,7 @@ class RolloutBuffer:
         self.rew = np.zeros((t_len, n), np.float64)
         self.done = np.zeros((t_len, n), np.float64)
         self.val = np.zeros((t_len, n), np.float64)
+        self.episode_end = np.zeros((t_len, n), bool)
 
     def add(
         self,
@@ -64,11 +65,23 @@ class RolloutBuffer:
         value: np.ndarray,
         reward: np.ndarray,
         done: np.ndarray,
+        episode_end: np.ndarray | None = None,
     ) -> None:
-        """Decision ``t`` of every environment; ``done``: no advantage flows past it."""
+        """Decision ``t`` of every environment; ``done``: no advantage flows past it;
+        ``episode_end`` (default ``done``): the environment's episode ended there."""
         self.obs[t], self.act[t], self.logp[t], self.val[t] = obs, act, logp, value
         self.rew[t] = reward
         self.done[t] = done
+        self.episode_end[t] = done if episode_end is None else episode_end
+
+    def next_index(self) -> np.ndarray:
+        """For each flat sample, the flat index of the same environment's next decision in
+        this rollout, or -1 (the episode ended there, or the rollout did)."""
+        t_len, n = self.rew.shape
+        nxt = np.arange(t_len * n).reshape(t_len, n) + n
+        nxt[-1] = -1
+        nxt[self.episode_end] = -1
+        return nxt.ravel()
 
     def batch(self, last_value: np.ndarray, gamma: float, lam: float) -> dict[str, np.ndarray]:
         """Flat training batch with GAE advantages and returns (``last_value``: V of the
