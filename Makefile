@@ -75,7 +75,8 @@ clean:
 
 # Train every learned method, five seeds each (resuming what is there), and ship: the
 # chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About
-# 2.5 hours on a 2-core machine; interrupt and rerun at will: every run resumes.
+# 2 hours on a 2-core machine (77 min of training, two seeds at a time, then shipping);
+# interrupt and rerun at will: every run resumes.
 PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa
 LEARNED   := $(PPO_FAMILY) capf-td3
 SEED_LIST ?= 0 1 2 3 4
