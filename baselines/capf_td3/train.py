@@ -32,7 +32,6 @@ from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.seeds import episode_seed
 from auvctl.training.base import TrainerBase
 from auvctl.training.checkpoint import flatten_state, unflatten_state
-from auvctl.training.runlog import with_overrides
 
 TRAIN_COLUMNS = (
     "update",
@@ -372,21 +371,13 @@ def _np_state_from_json(d: dict[str, Any]) -> tuple[Any, ...]:
     return (d["name"], np.array(d["keys"], dtype=np.uint32), d["pos"], d["has_gauss"], d["cached"])
 
 
-__all__ = ["TD3Config", "TD3Trainer", "build_trainer", "make_env"]
+__all__ = ["TRAINER", "TD3Config", "TD3Trainer", "default_config", "make_env"]
 
 
-def build_trainer(
-    method: str,
-    seed: int,
-    scenarios: tuple[str, ...],
-    steps: int | None,
-    out: Path,
-    log: Callable[[str], None],
-    overrides: dict[str, Any] | None = None,
-) -> TD3Trainer:
-    """``auvctl train capf-td3`` (:mod:`auvctl.commands.train`)."""
-    base = with_overrides(TD3Config().as_dict(), overrides)
-    cfg = dataclasses.replace(TD3Config.from_dict(base), seed=seed, scenarios=scenarios)
-    if steps is not None:
-        cfg = dataclasses.replace(cfg, total_steps=steps)
-    return TD3Trainer(cfg, out, log=log)
+#: the trainer ``auvctl train capf-td3`` builds
+TRAINER = TD3Trainer
+
+
+def default_config(method: str) -> TD3Config:
+    """``auvctl train capf-td3``'s configuration before ``--set``."""
+    return TD3Config()

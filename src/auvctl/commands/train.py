@@ -1,7 +1,8 @@
 """``auvctl train METHOD``: train (or resume) a learned method; checkpoints in ``--out``.
 
-Trainers are found by name (lazy "module:function" targets, like the controller
-registry): the HDAO family and ``ppo`` share :mod:`auvctl.hdao.trainer`; ``capf-td3``
+Trainers are found by name (lazy module names, like the controller registry): each module
+has ``default_config(method)`` and ``TRAINER`` (a :class:`~auvctl.training.base.TrainerBase`
+subclass).  The HDAO family and ``ppo`` share :mod:`auvctl.hdao.trainer`; ``capf-td3``
 uses stable-baselines3's TD3 in :mod:`auvctl.baselines.capf_td3.train`.
 """
 
@@ -16,16 +17,16 @@ from pathlib import Path
 from typing import Any
 
 from auvctl.errors import UserError
-from auvctl.training.runlog import parse_sets
+from auvctl.training.runlog import configure, parse_sets
 
-#: method -> "module:function" building its trainer (method, seed, scenarios, steps, out, log)
+#: method -> the module with its ``default_config`` and ``TRAINER``
 TRAINERS: dict[str, str] = {
-    "ppo": "auvctl.hdao.cli:build_trainer",
-    "hdao": "auvctl.hdao.cli:build_trainer",
-    "hdao-co": "auvctl.hdao.cli:build_trainer",
-    "hdao-dcpa": "auvctl.hdao.cli:build_trainer",
-    "hdao-tcpa": "auvctl.hdao.cli:build_trainer",
-    "capf-td3": "auvctl.baselines.capf_td3.train:build_trainer",
+    "ppo": "auvctl.hdao.cli",
+    "hdao": "auvctl.hdao.cli",
+    "hdao-co": "auvctl.hdao.cli",
+    "hdao-dcpa": "auvctl.hdao.cli",
+    "hdao-tcpa": "auvctl.hdao.cli",
+    "capf-td3": "auvctl.baselines.capf_td3.train",
 }
 
 
@@ -92,14 +93,22 @@ def _scenarios(text: str) -> tuple[str, ...]:
     return scen
 
 
-def _build(args: argparse.Namespace, seed: int, scen: tuple[str, ...], out: Path) -> Any:
-    """The method's trainer (its configuration checked: a bad ``--set`` is one line)."""
-    module, func = TRAINERS[args.method].split(":")
-    build = getattr(importlib.import_module(module), func)
+def _config(args: argparse.Namespace, seed: int, scen: tuple[str, ...]) -> Any:
+    """The method's configuration with ``--set`` (a bad setting is one line)."""
+    default = importlib.import_module(TRAINERS[args.method]).default_config(args.method)
     try:
-        return build(args.method, seed, scen, args.steps, out,
-                     lambda m: sys.stderr.write(m + "\n"), parse_sets(args.set))  # fmt: skip
+        return configure(default, seed, scen, args.steps, parse_sets(args.set))
     except (TypeError, ValueError) as exc:
+        raise UserError(f"--set: {exc}") from None
+
+
+def _build(args: argparse.Namespace, seed: int, scen: tuple[str, ...], out: Path) -> Any:
+    """The method's trainer (its configuration checked first)."""
+    cfg = _config(args, seed, scen)
+    trainer_cls = importlib.import_module(TRAINERS[args.method]).TRAINER
+    try:
+        return trainer_cls(cfg, out, lambda m: sys.stderr.write(m + "\n"))
+    except (TypeError, ValueError) as exc:  # a setting of the wrong type or range
         raise UserError(f"--set: {exc}") from None
 
 
@@ -173,7 +182,7 @@ def _run_seeds(args: argparse.Namespace, scen: tuple[str, ...]) -> int:
             f"{held[0]} already holds a training run; pass --resume to continue "
             f"{'them' if len(held) > 1 else 'it'} or choose another --out"
         )
-    _build(args, seeds[0], scen, outs[seeds[0]])  # the configuration, checked once here
+    _config(args, seeds[0], scen)  # the settings, checked once here
     extra = [] if args.scenarios == "all" else ["--scenarios", args.scenarios]
     if args.steps is not None:
         extra += ["--steps", str(args.steps)]

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,21 @@ def with_overrides(base: dict[str, Any], overrides: dict[str, Any] | None) -> di
     if unknown:
         raise TypeError(f"unknown training setting {unknown[0]!r}")
     return {**base, **(overrides or {})}
+
+
+def configure(
+    default: Any,
+    seed: int,
+    scenarios: tuple[str, ...],
+    steps: int | None,
+    overrides: dict[str, Any] | None,
+) -> Any:
+    """A trainer's configuration: ``default`` (a configuration dataclass with ``as_dict`` /
+    ``from_dict``) with ``--set`` overrides, the seed, the scenarios and the step budget.
+    Unknown settings raise TypeError."""
+    cfg = type(default).from_dict(with_overrides(default.as_dict(), overrides))
+    cfg = dataclasses.replace(cfg, seed=seed, scenarios=scenarios)
+    return cfg if steps is None else dataclasses.replace(cfg, total_steps=steps)
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -89,20 +90,16 @@ def run_local(
                 th = threading.Thread(target=_pump, args=(proc, f"[seed {seed}]", log))
                 th.start()
                 running.append((seed, proc, th))
-            seed, proc, th = running[0]
-            for item in running:  # wait for whichever finishes first
-                if item[1].poll() is not None:
-                    seed, proc, th = item
-                    break
-            else:
-                try:
-                    proc.wait(timeout=1.0)
-                except subprocess.TimeoutExpired:
-                    continue
-            th.join()
-            codes[seed] = proc.returncode
-            running.remove((seed, proc, th))
-            log(f"[seed {seed}] finished (exit code {proc.returncode})")
+            ended = [item for item in running if item[1].poll() is not None]
+            if not ended:
+                time.sleep(0.5)
+                continue
+            for item in ended:
+                seed, proc, th = item
+                th.join()
+                codes[seed] = proc.returncode
+                running.remove(item)
+                log(f"[seed {seed}] finished (exit code {proc.returncode})")
     finally:
         for _, proc, _ in running:  # interrupted: the children stop at their checkpoints
             proc.terminate()
