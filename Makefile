@@ -77,7 +77,7 @@ clean:
 # chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About
 # 2 hours on a 2-core machine (77 min of training, two seeds at a time, then shipping);
 # interrupt and rerun at will: every run resumes.
-PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa
+PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa hdao-paper
 LEARNED   := $(PPO_FAMILY) capf-td3
 SEED_LIST ?= 0 1 2 3 4
 comma := ,

@@ -41,6 +41,7 @@ BUILTIN: dict[str, str] = {
     "ppo": "auvctl.hdao.methods:make_ppo",
     "hdao-dcpa": "auvctl.hdao.methods:make_hdao_dcpa",
     "hdao-tcpa": "auvctl.hdao.methods:make_hdao_tcpa",
+    "hdao-paper": "auvctl.hdao.methods:make_hdao_paper",
     "apf": "auvctl.baselines.apf:make_controller",
 }
 

@@ -130,17 +130,25 @@ _HDAO = dataclasses.replace(
     curiosity=0.01,
 )
 
+#: CAPS smoothness regularisation of the low level's policy (Mysore et al., ICRA 2021),
+#: given to every method of the family alike; a departure from the paper (docs/hdao.md),
+#: chosen on the development seeds (docs/training.md, "Levers for issue #16")
+SMOOTH: dict[str, float] = {"caps_temporal": 0.1, "caps_spatial": 0.05}
+
 #: one trainer; the methods differ by configuration only.  ``ppo`` is flat, with the same
 #: observation and low-level reward as HDAO (CTI included) so the ablation is fair.
+#: ``hdao-paper`` is HDAO as the paper describes it: no smoothness regularisation.
 METHOD_CONFIGS: dict[str, TrainConfig] = {
-    "ppo": dataclasses.replace(BASE, method="ppo"),
-    "hdao": dataclasses.replace(_HDAO, method="hdao"),
+    "ppo": dataclasses.replace(BASE, method="ppo", **SMOOTH),
+    "hdao": dataclasses.replace(_HDAO, method="hdao", **SMOOTH),
     # CTI out of the observation; the avoidance reward is a plain distance penalty
     "hdao-co": dataclasses.replace(
         _HDAO,
         method="hdao-co",
         env={"risk": "distance", "observation": {"risk_in_obs": False}},
+        **SMOOTH,
     ),
-    "hdao-dcpa": dataclasses.replace(_HDAO, method="hdao-dcpa", env={"risk": "dcpa"}),
-    "hdao-tcpa": dataclasses.replace(_HDAO, method="hdao-tcpa", env={"risk": "tcpa"}),
+    "hdao-dcpa": dataclasses.replace(_HDAO, method="hdao-dcpa", env={"risk": "dcpa"}, **SMOOTH),
+    "hdao-tcpa": dataclasses.replace(_HDAO, method="hdao-tcpa", env={"risk": "tcpa"}, **SMOOTH),
+    "hdao-paper": dataclasses.replace(_HDAO, method="hdao-paper"),
 }

@@ -53,3 +53,8 @@ def make_hdao_dcpa(weights: str | Path | None = None) -> Controller:
 def make_hdao_tcpa(weights: str | Path | None = None) -> Controller:
     """HDAO with a TCPA-based risk in place of the CTI."""
     return _load("hdao-tcpa", weights, HDAOController)
+
+
+def make_hdao_paper(weights: str | Path | None = None) -> Controller:
+    """HDAO as the paper describes it: trained without the smoothness regularisation."""
+    return _load("hdao-paper", weights, HDAOController)

@@ -26,6 +26,7 @@ TRAINERS: dict[str, str] = {
     "hdao-co": "auvctl.hdao.cli",
     "hdao-dcpa": "auvctl.hdao.cli",
     "hdao-tcpa": "auvctl.hdao.cli",
+    "hdao-paper": "auvctl.hdao.cli",
     "capf-td3": "auvctl.baselines.capf_td3.train",
 }
 
