@@ -59,10 +59,16 @@ TABLE6: dict[str, dict[str, Cell]] = {
         "hdao-tcpa": (80, (94.8, 5.2), None, (311.6, 25.9)),
     },
 }
+# the paper's HDAO is the reference for both of ours: ``hdao`` (with the smoothness
+# regularisation, docs/hdao.md) and ``hdao-paper`` (as the paper describes it)
+for _t in (TABLE4,):
+    for _cells in _t.values():
+        _cells["hdao-paper"] = _cells["hdao"]
+
 TABLES = {
     "table4": (
         "Comparison of HDAO, RMPC and C-APF-TD3 (paper Table 4)",
-        ["hdao", "rmpc", "capf-td3"],
+        ["hdao", "hdao-paper", "rmpc", "capf-td3"],
         TABLE4,
     ),
     "table5": (
@@ -84,6 +90,7 @@ LABELS = {
     "ppo": "PPO",
     "hdao-dcpa": "HDAO-DCPA",
     "hdao-tcpa": "HDAO-TCPA",
+    "hdao-paper": "HDAO (paper)",
     "apf": "APF",
 }
 SCENARIO_LABELS = {"static": "Static", "low-speed": "Low-speed", "high-speed": "High-speed"}

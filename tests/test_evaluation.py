@@ -174,7 +174,17 @@ def test_controller_errors_become_outcomes():
 
 
 def test_registry_names_entry_points_and_errors(monkeypatch):
-    for name in ("rmpc", "capf-td3", "ppo", "hdao", "hdao-co", "hdao-dcpa", "hdao-tcpa", "apf"):
+    for name in (
+        "rmpc",
+        "capf-td3",
+        "ppo",
+        "hdao",
+        "hdao-co",
+        "hdao-dcpa",
+        "hdao-tcpa",
+        "hdao-paper",
+        "apf",
+    ):
         assert name in registry.available_methods()
     with pytest.raises(ValueError, match="unknown method"):
         resolve("mpc-9000")

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from auvctl.env.config import make_config
-from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
+from auvctl.hdao.config import METHOD_CONFIGS, SMOOTH, TrainConfig
 from auvctl.hdao.hierarchy import (
     AVOID,
     BOTH,
@@ -111,6 +111,16 @@ def test_variants_build_from_configuration(method):
     # the variants differ from hdao only in their environment (and name)
     if method.startswith("hdao"):
         assert dataclasses.replace(cfg, env={}, method="hdao") == METHOD_CONFIGS["hdao"]
+    # every method of the family gets the same smoothness regularisation
+    caps = {"caps_temporal": cfg.caps_temporal, "caps_spatial": cfg.caps_spatial}
+    assert caps == SMOOTH and min(caps.values()) > 0
+
+
+def test_hdao_paper_is_hdao_without_the_smoothness_term():
+    paper, hdao = METHOD_CONFIGS["hdao-paper"], METHOD_CONFIGS["hdao"]
+    assert (paper.caps_temporal, paper.caps_spatial) == (0.0, 0.0)
+    unsmoothed = dataclasses.replace(hdao, method="hdao-paper", caps_temporal=0.0, caps_spatial=0.0)
+    assert paper == unsmoothed
 
 
 def _small_hdao(**kw):
