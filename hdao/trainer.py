@@ -27,7 +27,8 @@ import numpy as np
 import torch
 
 from auvctl.env.config import make_config
-from auvctl.env.engine import OUTCOMES, REWARD_TERMS, SUCCESS, AUVAvoidCore
+from auvctl.env.engine import AUVAvoidCore
+from auvctl.env.layout import COLLISION, REWARD_TERMS, SUCCESS
 from auvctl.hdao.agent import CONTEXT_DIM, HDAOAgent
 from auvctl.hdao.config import TrainConfig
 from auvctl.hdao.hierarchy import HierState, low_level_reward, right_mode
@@ -374,7 +375,7 @@ class PPOTrainer(TrainerBase):
                 {
                     "scenario": sc,
                     "success_rate": float(np.mean(outcome == SUCCESS)),
-                    "collision_rate": float(np.mean(outcome == OUTCOMES.index("collision"))),
+                    "collision_rate": float(np.mean(outcome == COLLISION)),
                     "mean_return": float(ret.mean()),
                     "episodes": core.n,
                 }

@@ -4,6 +4,9 @@ import numpy as np
 import pytest
 
 from auvctl import kernels as K
+from auvctl.env import evaluate as E
+from auvctl.env import layout as L
+from auvctl.env.engine import risk_parameters
 from auvctl.risk import RISK_TERMS, RiskConfig, RiskInputs, cti, dcpa_tcpa, relative_geometry
 from auvctl.world import noise
 
@@ -28,7 +31,7 @@ def test_cti_kernel_matches_numpy(variant):
     rho, b, a = rng.uniform(-1, 25, 500), rng.uniform(-1.6, 1.6, 500), rng.uniform(-3.1, 3.1, 500)
     ref = cti(rho, b, a, variant=variant)
     got = [
-        K.cti_scalar(r, bb, aa, 0.3, 0.1, 0.2, 1.0, 20.0, variant == "continuous")
+        E.cti_scalar(r, bb, aa, 0.3, 0.1, 0.2, 1.0, 20.0, variant == "continuous")
         for r, bb, aa in zip(rho, b, a, strict=True)
     ]
     assert np.allclose(got, ref, atol=1e-14)
@@ -46,16 +49,14 @@ def test_risk_kernel_matches_risk_terms():
         mask=np.ones(n, bool),
     )
     cfg = RiskConfig()
-    fp = np.zeros(K.N_FP)
-    fp[K.FP_K1], fp[K.FP_K2], fp[K.FP_K3] = cfg.cti.k1, cfg.cti.k2, cfg.cti.k3
-    fp[K.FP_RHO_SAFE], fp[K.FP_RHO_MAX] = cfg.cti.rho_safe, cfg.cti.rho_max
-    fp[K.FP_DCPA_RANGE], fp[K.FP_TCPA_HORIZON] = cfg.dcpa_range, cfg.tcpa_horizon
-    fp[K.FP_TCPA_SCALE], fp[K.FP_DIST_RANGE] = cfg.tcpa_scale, cfg.distance_range
+    fp = np.zeros(L.N_FP)
+    for name, value in risk_parameters(cfg).items():
+        fp[L.FLOAT_PARAMETERS.index(name)] = value
     for name, fn in RISK_TERMS.items():
         ref = fn(q, cfg)
         got = [
-            K.risk_scalar(
-                K.RISK_IDS[name],
+            E.risk_scalar(
+                L.RISK_IDS[name],
                 q.clearance[i],
                 q.beta[i],
                 q.alpha[i],
@@ -94,11 +95,23 @@ def test_env_observation_matches_numpy_geometry(risk):
     assert np.allclose(c.clearance[0, :m], clear, atol=1e-12)
     j = int(np.argmin(clear))
     assert clear[j] <= c.config.scenario.sensing_range  # the nearest slot is filled
-    slot = obs[21:31]
-    assert slot[0] == 1.0
-    assert slot[1] == pytest.approx(clear[j] / 20.0, abs=1e-6)
-    assert slot[2] == pytest.approx(beta[j] / (np.pi / 2), abs=1e-6)
-    assert slot[3] == pytest.approx(np.sin(alpha[j]), abs=1e-6)
+    slot = obs[L.N_AUV : L.N_AUV + L.N_OBSF]
+    assert slot[L.S_PRESENT] == 1.0
+    assert slot[L.S_CLEAR] == pytest.approx(clear[j] / 20.0, abs=1e-6)
+    assert slot[L.S_ELEV] == pytest.approx(beta[j] / (np.pi / 2), abs=1e-6)
+    assert slot[L.S_SIN] == pytest.approx(np.sin(alpha[j]), abs=1e-6)
+    assert slot[L.S_RADIUS] == pytest.approx(ob.radius[0, j] / L.SCALE_RADIUS, abs=1e-6)
+    # the vehicle's features and the current, named and scaled by the layout
+    rot = rotation_matrix(x[3], x[4], x[5])
+    names = L.observation_names(c.config.observation.k_nearest)
+    got = dict(zip(names, obs, strict=True))
+    assert got["surge"] == pytest.approx(x[6] / L.SCALE_SURGE, abs=1e-6)
+    assert got["pitch"] == pytest.approx(x[4] / L.SCALE_PITCH, abs=1e-6)
+    assert got["goal_distance"] == pytest.approx(
+        np.linalg.norm(c.goal[0] - x[:3]) / L.SCALE_GOAL, abs=1e-6
+    )
+    body_current = rot.T @ c.vc[0] / L.SCALE_CURRENT
+    assert [got[k] for k in L.CURRENT_FEATURES] == pytest.approx(body_current, abs=1e-6)
     # the env's risk of every detected obstacle is the numpy risk term on numpy DCPA/TCPA
     v_ned = rotation_matrix(x[3], x[4], x[5]) @ x[6:9]
     d, t = dcpa_tcpa(ob.pos[0, :m] - x[:3], ob.vel[0, :m] - v_ned)
@@ -107,7 +120,7 @@ def test_env_observation_matches_numpy_geometry(risk):
     ref = RISK_TERMS[risk](q, c.config.risk_config)
     assert np.allclose(c.risk[0, :m][seen], ref[seen], atol=1e-9)
     assert ref[j] > 0.0  # an approaching obstacle 8 m ahead is a risk under every term
-    assert slot[9] == pytest.approx(ref[j], abs=1e-6)
+    assert slot[L.S_RISK] == pytest.approx(ref[j], abs=1e-6)
 
 
 def test_map_action():

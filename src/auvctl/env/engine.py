@@ -14,65 +14,110 @@ from typing import Any
 import numpy as np
 
 from auvctl import kernels
+from auvctl.env import layout
 from auvctl.env.config import EnvConfig
+from auvctl.env.evaluate import env_evaluate
+from auvctl.env.layout import OUTCOMES, REWARD_TERMS, RUNNING, observation_size
 from auvctl.model import AUVModel, initial_state
 from auvctl.numerics import norm
+from auvctl.risk import RiskConfig
 from auvctl.sim import Simulator
 from auvctl.world.currents import make_current
 from auvctl.world.obstacles import ObstacleField
 from auvctl.world.scenarios import Episode, generate_episode
 
-OUTCOMES = (
-    "running",
-    "success",
-    "collision",
-    "timeout",
-    "left_workspace",
-    "numerical_failure",
-    "invalid_current",
+#: the arrays of the batch's state a snapshot holds, per part, listed explicitly; the
+#: simulator's are ``sim.x``, ``sim.u``, ``sim.status`` and ``sim.t``
+CORE_STATE = (
+    "goal",
+    "start",
+    "los0",
+    "t",
+    "steps",
+    "outcome",
+    "prev_dist",
+    "episode_seed",
+    "vc",
+    "vc_valid",
+    "reward",
+    "_terms",
+    "min_clearance",
+    "risk_max",
+    "cti_max",
+    "goal_dist",
+    "clearance",
+    "risk",
+    "_obs",
+    "_done",
+    "_u",
 )
-RUNNING, SUCCESS, COLLISION, TIMEOUT, LEFT, FAILURE, INVALID_CURRENT = range(7)
-
-#: reward terms reported separately in ``info["reward_terms"]``
-REWARD_TERMS = ("goal", "progress", "avoid", "heading", "terminal")
-
-N_AUV_FEATURES = kernels.N_AUV
-N_OBSTACLE_FEATURES = kernels.N_OBSF
-N_CURRENT_FEATURES = 3
+#: arrays fixed by the configuration: a snapshot carries them and restore checks them
+CORE_CONSTANTS = ("u_lo", "u_hi")
 
 
-def _pack_parameters(config: EnvConfig, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """The kernel's float and int parameter vectors (layout in :mod:`auvctl.kernels`)."""
-    K = kernels
+def kernel_parameters(config: EnvConfig, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluation kernel's float and int parameter vectors (``auvctl.env.layout``)."""
     sc, rc, rk, oc = config.scenario, config.reward, config.risk_config, config.observation
-    fp = np.zeros(K.N_FP)
-    fp[K.FP_DT], fp[K.FP_AUV_R], fp[K.FP_SENSE] = sc.dt, sc.auv_radius, sc.sensing_range
-    fp[K.FP_GOAL_R], fp[K.FP_NEAR_R] = sc.goal_radius, sc.near_radius
-    fp[K.FP_LO_X : K.FP_LO_Z + 1] = sc.box.lo
-    fp[K.FP_HI_X : K.FP_HI_Z + 1] = sc.box.hi
     c = rk.cti
-    fp[K.FP_K1], fp[K.FP_K2], fp[K.FP_K3] = c.k1, c.k2, c.k3
-    fp[K.FP_RHO_SAFE], fp[K.FP_RHO_MAX] = c.rho_safe, c.rho_max
-    fp[K.FP_DCPA_RANGE], fp[K.FP_TCPA_HORIZON] = rk.dcpa_range, rk.tcpa_horizon
-    fp[K.FP_TCPA_SCALE], fp[K.FP_DIST_RANGE] = rk.tcpa_scale, rk.distance_range
-    fp[K.FP_R_GOAL], fp[K.FP_R_NEAR], fp[K.FP_LAMBDA1] = rc.r_goal, rc.r_near, rc.lambda_1
-    fp[K.FP_PROGRESS], fp[K.FP_LAMBDA_C], fp[K.FP_LAMBDA_V] = rc.progress, rc.lambda_c, rc.lambda_v
-    fp[K.FP_KV], fp[K.FP_VREF], fp[K.FP_RHO_TH] = rc.k_v, rc.v_ref, rc.rho_th
-    fp[K.FP_LAMBDA2], fp[K.FP_R_COLL] = rc.lambda_2, rc.r_collision
-    fp[K.FP_R_LEFT], fp[K.FP_R_FAIL] = rc.r_left_workspace, rc.r_numerical_failure
-    fp[K.FP_R_TIMEOUT], fp[K.FP_CLIP] = rc.r_timeout, oc.clip
-    ip = np.zeros(K.N_IP, dtype=np.int64)
-    ip[K.IP_RISK] = K.RISK_IDS[config.risk]
-    ip[K.IP_CTI_CONT] = int(c.variant == "continuous")
-    ip[K.IP_K_NEAR] = oc.k_nearest
-    ip[K.IP_RISK_IN_OBS] = int(oc.risk_in_obs)
-    ip[K.IP_MAX_STEPS] = max_steps
+    lo, hi = sc.box.lo, sc.box.hi
+    values = {
+        "dt": sc.dt,
+        "auv_radius": sc.auv_radius,
+        "sensing_range": sc.sensing_range,
+        "goal_radius": sc.goal_radius,
+        "near_radius": sc.near_radius,
+        **{f"lo_{a}": lo[j] for j, a in enumerate("xyz")},
+        **{f"hi_{a}": hi[j] for j, a in enumerate("xyz")},
+        **risk_parameters(rk),
+        "r_goal": rc.r_goal,
+        "r_near": rc.r_near,
+        "lambda_1": rc.lambda_1,
+        "progress": rc.progress,
+        "lambda_c": rc.lambda_c,
+        "lambda_v": rc.lambda_v,
+        "k_v": rc.k_v,
+        "v_ref": rc.v_ref,
+        "rho_th": rc.rho_th,
+        "lambda_2": rc.lambda_2,
+        "r_collision": rc.r_collision,
+        "r_left_workspace": rc.r_left_workspace,
+        "r_numerical_failure": rc.r_numerical_failure,
+        "r_timeout": rc.r_timeout,
+        "clip": oc.clip,
+        "scale_roll": layout.SCALE_ROLL,
+        "scale_pitch": layout.SCALE_PITCH,
+        "scale_surge": layout.SCALE_SURGE,
+        "scale_goal": layout.SCALE_GOAL,
+        "scale_rel_vel": layout.SCALE_REL_VEL,
+        "scale_radius": layout.SCALE_RADIUS,
+        "scale_current": layout.SCALE_CURRENT,
+    }
+    fp = np.array([float(values[k]) for k in layout.FLOAT_PARAMETERS])
+    ints = {
+        "risk": layout.RISK_IDS[config.risk],
+        "cti_continuous": int(c.variant == "continuous"),
+        "k_nearest": oc.k_nearest,
+        "risk_in_obs": int(oc.risk_in_obs),
+        "max_steps": max_steps,
+    }
+    ip = np.array([ints[k] for k in layout.INT_PARAMETERS], dtype=np.int64)
     return fp, ip
 
 
-def observation_size(k_nearest: int) -> int:
-    """Length of the observation vector for ``k_nearest`` obstacle slots."""
-    return N_AUV_FEATURES + N_OBSTACLE_FEATURES * k_nearest + N_CURRENT_FEATURES
+def risk_parameters(rk: RiskConfig) -> dict[str, float]:
+    """The risk terms' entries of the float parameter vector, by name."""
+    c = rk.cti
+    return {
+        "k1": c.k1,
+        "k2": c.k2,
+        "k3": c.k3,
+        "rho_safe": c.rho_safe,
+        "rho_max": c.rho_max,
+        "dcpa_range": rk.dcpa_range,
+        "tcpa_horizon": rk.tcpa_horizon,
+        "tcpa_scale": rk.tcpa_scale,
+        "distance_range": rk.distance_range,
+    }
 
 
 class AUVAvoidCore:
@@ -111,7 +156,7 @@ class AUVAvoidCore:
         self._obs = np.zeros((n, self.obs_dim))
         self._done = np.zeros((n, 2), dtype=bool)
         self._u = np.zeros((n, 3))
-        self._fp, self._ip = _pack_parameters(config, self.max_steps)
+        self._fp, self._ip = kernel_parameters(config, self.max_steps)
 
     # ------------------------------------------------------------------ reset
     def reset_env(self, i: int, seed: int) -> Episode:
@@ -192,33 +237,29 @@ class AUVAvoidCore:
         np.copyto(self.vc, vc)
         np.copyto(self.vc_valid, ok)
         ob = self.obstacles
-        kernels.env_evaluate(
+        env_evaluate(
             self.sim.x,
             self.vc,
             self.vc_valid,
             status,
-            ob.pos,
-            ob.vel,
-            ob.radius,
-            ob.active,
-            self.goal,
-            self.los0,
-            self.prev_dist,
-            self.steps,
+            (ob.pos, ob.vel, ob.radius, ob.active),
+            (self.goal, self.los0, self.prev_dist, self.steps),
             self._fp,
             self._ip,
-            self._obs,
-            self.reward,
-            self._terms,
-            self.outcome,
-            self.min_clearance,
-            self.risk_max,
-            self.goal_dist,
-            self.clearance,
-            self.risk,
-            self._done,
+            (
+                self._obs,
+                self.reward,
+                self._terms,
+                self.outcome,
+                self.min_clearance,
+                self.risk_max,
+                self.cti_max,
+                self.goal_dist,
+                self.clearance,
+                self.risk,
+                self._done,
+            ),
             stepped,
-            self.cti_max,
         )
 
     def refresh(self) -> None:
@@ -235,44 +276,64 @@ class AUVAvoidCore:
         return self._obs.astype(np.float32)
 
     # --------------------------------------------------------------- snapshot
+    def _parts(self) -> tuple[tuple[str, Any, tuple[str, ...], tuple[str, ...]], ...]:
+        """(prefix, object, state fields, constant fields) of every part a snapshot holds."""
+        ob, cur = self.obstacles, self.current
+        return (
+            ("core", self, CORE_STATE, CORE_CONSTANTS),
+            ("obstacles", ob, ob.STATE, ob.CONSTANTS),
+            ("current", cur, cur.STATE, cur.CONSTANTS),
+        )
+
     def snapshot(self) -> dict[str, np.ndarray]:
-        """Every array of the batch's state (simulator, obstacles, current, episode
-        bookkeeping), for exact resumption of training."""
+        """The batch's state (simulator, obstacles, current, episode bookkeeping: the
+        fields listed in ``CORE_STATE`` and each part's ``STATE``) and the configuration's
+        arrays (``CONSTANTS``), for exact resumption of training."""
         out: dict[str, np.ndarray] = {
             "sim.x": self.sim.x.copy(),
             "sim.u": self.sim.u.copy(),
             "sim.status": self.sim.status.copy(),
             "sim.t": np.array([self.sim.t]),
         }
-        for prefix, obj in (
-            ("core", self),
-            ("obstacles", self.obstacles),
-            ("current", self.current),
-        ):
-            for k, v in vars(obj).items():
-                if isinstance(v, np.ndarray) and not k.startswith("_fp") and k not in ("_ip",):
-                    out[f"{prefix}.{k}"] = v.copy()
+        for prefix, obj, state, constants in self._parts():
+            for k in state + constants:
+                out[f"{prefix}.{k}"] = np.array(getattr(obj, k), copy=True)
         return out
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
-        """Inverse of :meth:`snapshot` (same configuration and batch size)."""
+        """Inverse of :meth:`snapshot` (same configuration and batch size).  Refuses
+        (ValueError) a snapshot with missing or unknown fields, a shape or dtype that
+        differs, or configuration arrays that differ; nothing is changed then."""
+        expected = {"sim.x", "sim.u", "sim.status", "sim.t"}
+        for prefix, obj, fields, constants in self._parts():
+            for k in fields + constants:
+                key = f"{prefix}.{k}"
+                expected.add(key)
+                if key not in state:
+                    continue
+                have, got = getattr(obj, k), np.asarray(state[key])
+                if have.shape != got.shape or have.dtype != got.dtype:
+                    raise ValueError(
+                        f"snapshot field {key} is {got.dtype} {got.shape}, "
+                        f"expected {have.dtype} {have.shape}"
+                    )
+                if k in constants and not np.array_equal(have, got):
+                    raise ValueError(
+                        f"snapshot field {key} differs from this environment's configuration"
+                    )
+        missing, unknown = sorted(expected - set(state)), sorted(set(state) - expected)
+        if missing or unknown:
+            raise ValueError(
+                f"snapshot does not match this environment: missing {missing or 'nothing'}, "
+                f"unknown {unknown or 'nothing'}"
+            )
         self.sim.reset(state["sim.x"], state["sim.u"])
         self.sim.status[:] = state["sim.status"]
         self.sim._any_failed = bool(np.any(self.sim.status))
         self.sim.t = float(np.asarray(state["sim.t"]).ravel()[0])
-        for prefix, obj in (
-            ("core", self),
-            ("obstacles", self.obstacles),
-            ("current", self.current),
-        ):
-            for k, v in vars(obj).items():
-                key = f"{prefix}.{k}"
-                if isinstance(v, np.ndarray) and key in state:
-                    if v.shape != state[key].shape:
-                        raise ValueError(
-                            f"snapshot field {key} has shape {state[key].shape}, expected {v.shape}"
-                        )
-                    np.copyto(v, state[key])
+        for prefix, obj, fields, _ in self._parts():
+            for k in fields:
+                np.copyto(getattr(obj, k), state[f"{prefix}.{k}"])
 
     # ------------------------------------------------------------------ info
     def world_state(self, i: int) -> dict[str, Any]:

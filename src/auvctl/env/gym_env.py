@@ -16,7 +16,7 @@ MAX_SEED = 2**63 - 1
 
 def observation_space(config: EnvConfig) -> gym.spaces.Box:
     """The (normalised, clipped) observation space of one environment."""
-    from auvctl.env.engine import observation_size
+    from auvctl.env.layout import observation_size
 
     c = config.observation.clip
     d = observation_size(config.observation.k_nearest)

@@ -16,8 +16,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from auvctl.env.config import EnvConfig, make_config
-from auvctl.env.engine import OUTCOMES, REWARD_TERMS, AUVAvoidCore
+from auvctl.env.engine import AUVAvoidCore
 from auvctl.env.gym_env import ACTION_SPACE, MAX_SEED, observation_space
+from auvctl.env.layout import OUTCOMES, REWARD_TERMS
 
 _OUTCOME_NAMES = np.array(OUTCOMES, dtype=object)
 

@@ -39,6 +39,9 @@ class CurrentModel(ABC):
     """Currents for N environments (NED, m/s)."""
 
     name: str = "current"
+    #: arrays a snapshot restores (``AUVAvoidCore.snapshot``), and arrays it only checks
+    STATE: tuple[str, ...] = ()
+    CONSTANTS: tuple[str, ...] = ()
 
     def __init__(self, n: int) -> None:
         self.n = n
@@ -63,6 +66,7 @@ class UniformCurrent(CurrentModel):
     """The same constant current (NED, m/s) everywhere, in every episode."""
 
     name = "uniform"
+    CONSTANTS = ("velocity", "_out", "_valid")
 
     def __init__(self, n: int, velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         super().__init__(n)
@@ -108,6 +112,22 @@ class SyntheticCurrent(CurrentModel):
     """
 
     name = "synthetic"
+
+    STATE = (
+        "centre",
+        "gamma",
+        "core2",
+        "drift",
+        "shear",
+        "tide",
+        "tide_phase",
+        "gm",
+        "key",
+        "step_count",
+        "_out",
+        "_valid",
+    )
+    CONSTANTS = ("_sigma",)
 
     def __init__(self, n: int, config: SyntheticCurrentConfig | None = None) -> None:
         super().__init__(n)
@@ -197,6 +217,8 @@ class GriddedCurrent(CurrentModel):
     """
 
     name = "netcdf"
+    STATE = ("origin",)
+    CONSTANTS = ("_cells",)
 
     def __init__(
         self,

@@ -22,6 +22,24 @@ class ObstacleField:
     """Obstacle state for N environments: positions (N, K, 3) NED m, velocities (N, K, 3)
     m/s, radii (N, K) m, ``active`` (N, K)."""
 
+    #: arrays a snapshot restores (``AUVAvoidCore.snapshot``), and arrays it only checks
+    STATE = (
+        "pos",
+        "vel",
+        "radius",
+        "active",
+        "count",
+        "speed",
+        "heading",
+        "elev",
+        "sigma_h",
+        "sigma_e",
+        "elev_max",
+        "key",
+        "step_count",
+    )
+    CONSTANTS = ("_lo", "_hi")
+
     def __init__(self, n: int, k_max: int, box: Box) -> None:
         self.n, self.k, self.box = n, k_max, box
         self._lo, self._hi = box.lo, box.hi
