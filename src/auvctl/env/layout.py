@@ -6,7 +6,8 @@ and the tests import these names; none of them writes a code, an index or a scal
 own.  Scales reach the kernel at run time in the float parameter vector (``FP_SCALE_*``),
 so changing one here takes effect without recompiling.  Codes and slot indices are
 compile-time constants of the kernels: numba freezes them when it compiles and does not
-notice an edit of this file, so after changing one delete ``src/auvctl/__pycache__/kernels.*``
+notice an edit of this file, so after changing one delete
+``src/auvctl/env/__pycache__/evaluate.*``
 (``tests/test_layout.py`` fails on a stale cache).  The observation table with units is in
 docs/environment.md.
 """
