@@ -121,3 +121,21 @@ def test_rmpc_avoids_in_a_few_static_episodes():
     ctrl = RMPCController()
     outcomes = [_run(ctrl, 40 + s)[1]["outcome"] for s in range(3)]
     assert outcomes.count("success") >= 2 and "collision" not in outcomes
+
+
+def test_ancillary_gain_follows_the_scenario_step_and_the_config():
+    from auvctl.env import make_config
+    from auvctl.world.scenarios import get_scenario
+
+    ctrl = RMPCController()
+    k_default = ctrl.K.copy()
+    coarse = get_scenario("static").with_overrides(dt=0.2, sensing_range=15.0)
+    ctrl.reset(0, {"config": make_config(coarse)})
+    assert ctrl.dt == 0.2 and ctrl.sense == 15.0
+    assert not np.allclose(ctrl.K, k_default)  # designed for the 0.2 s step
+    ctrl.reset(0, {"config": make_config("static")})
+    assert np.array_equal(ctrl.K, k_default)  # and back, the same gain
+    heavy = RMPCController(RMPCConfig(lqr_r=(0.05, 200.0, 200.0)))
+    assert np.abs(heavy.K[1:]).max() < np.abs(k_default[1:]).max()  # dearer fins, softer gain
+    with pytest.raises(ValueError, match="lqr_q needs 12"):
+        RMPCConfig(lqr_q=(1.0, 2.0))

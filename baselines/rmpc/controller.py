@@ -26,6 +26,10 @@ from auvctl.control.lqr import dare_gain
 from auvctl.model import AUVModel, initial_state
 from auvctl.numerics import matvec, norm
 from auvctl.sim.codegen import compiled_function
+from auvctl.world.scenarios import Scenario, get_scenario
+
+#: the scenario whose values the controller uses until ``reset`` gives it one
+DEFAULT_SCENARIO = "static"
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,18 @@ class RMPCConfig:
     rate_max: float = 0.6
     depth_margin: float = 1.5  # m from the top and bottom of the workspace
     weights: QPWeights = field(default_factory=QPWeights)
+    # ancillary LQR: state weights (x, y, z m; phi, theta, psi rad; u, v, w m/s; p, q, r
+    # rad/s) and input weights (thrust N, rudder rad, stern rad); designed on the model
+    # linearised at cruise (``speed``, heading 0) at this depth, for the scenario's dt
+    lqr_q: tuple[float, ...] = (1.0, 1.0, 2.0, 1.0, 2.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2, 0.2)
+    lqr_r: tuple[float, float, float] = (0.05, 20.0, 20.0)
+    lqr_depth: float = 20.0  # m
+
+    def __post_init__(self) -> None:
+        if len(self.lqr_q) != NX or len(self.lqr_r) != NU:
+            raise ValueError(f"lqr_q needs {NX} weights and lqr_r {NU}")
+        if min(self.lqr_q) < 0 or min(self.lqr_r) <= 0:
+            raise ValueError("lqr_q must be >= 0 and lqr_r > 0")
 
 
 class RMPCController(Controller):
@@ -67,7 +83,7 @@ class RMPCController(Controller):
         # all Jacobians of the horizon in one mapped call, compiled to C once and cached
         self.jac = compiled_function(self.model.step_jac.map(c.horizon))
         self.autopilot = Autopilot(self.model)
-        self.K = self._ancillary_gain()
+        self._gains: dict[float, np.ndarray] = {}
         d = self.u_max - self.u_min
         self.u_lo = self.u_min + np.array(
             [c.thrust_tighten, c.fin_tighten * d[1] / 2, c.fin_tighten * d[2] / 2]
@@ -86,31 +102,36 @@ class RMPCController(Controller):
         self.x_hi[1] = c.surge_max
         k = np.arange(1, c.horizon + 1)
         self.tube = np.minimum(c.tube_growth * k * c.dt_mpc, c.tube_max)
-        self.dt = 0.1
-        self.sense, self.auv_r, self.z_box = 20.0, 0.8, (2.0, 50.0)
         self.timings: list[tuple[float, float, float]] = []
+        self._use_scenario(get_scenario(DEFAULT_SCENARIO))
         self.reset(0, {})
 
-    def _ancillary_gain(self) -> np.ndarray:
-        """dlqr gain on the model linearised at cruise (heading 0), env time step."""
-        x0 = initial_state(z=20.0, u0=self.cfg.speed)
-        _, A, B = (np.asarray(m) for m in self.model.step_jac(x0, self.u_trim, np.zeros(3), 0.1))
-        Q = np.diag([1.0, 1.0, 2.0, 1.0, 2.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2, 0.2])
-        R = np.diag([0.05, 20.0, 20.0])
-        K = dare_gain(A, B, Q, R)  # control.dlqr's gain, the same bits on every CPU
+    def _use_scenario(self, sc: Scenario) -> None:
+        """Take the scenario's step, sensing range, vehicle radius and depth band, and the
+        ancillary gain designed for its step."""
+        self.dt, self.sense, self.auv_r, self.z_box = (
+            sc.dt,
+            sc.sensing_range,
+            sc.auv_radius,
+            sc.box.z,
+        )
+        if sc.dt not in self._gains:
+            self._gains[sc.dt] = self._ancillary_gain(sc.dt)
+        self.K = self._gains[sc.dt]
+
+    def _ancillary_gain(self, dt: float) -> np.ndarray:
+        """dlqr gain on the model linearised at cruise (heading 0) for a step of ``dt`` s."""
+        c = self.cfg
+        x0 = initial_state(z=c.lqr_depth, u0=c.speed)
+        _, A, B = (np.asarray(m) for m in self.model.step_jac(x0, self.u_trim, np.zeros(3), dt))
+        K = dare_gain(A, B, np.diag(c.lqr_q), np.diag(c.lqr_r))  # the same bits on every CPU
         return -K  # python-control: u = -K x; ours: u = u_bar + K (x - x_bar)
 
     # ----------------------------------------------------------------- API
     def reset(self, seed: int, world: dict[str, Any]) -> None:
         cfg = world.get("config")
         if cfg is not None:
-            sc = cfg.scenario
-            self.dt, self.sense, self.auv_r, self.z_box = (
-                sc.dt,
-                sc.sensing_range,
-                sc.auv_radius,
-                sc.box.z,
-            )
+            self._use_scenario(cfg.scenario)
         self.plan_x: np.ndarray | None = None
         self.plan_u: np.ndarray | None = None
         self.plan_age = 0  # env steps since the plan was made
