@@ -66,14 +66,15 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         "--condition",
         default="nominal",
         help="held-out world changes applied to every scenario: nominal (default), "
-        "strong-current, more-obstacles, cmems-scs (docs/evaluation.md)",
+        "strong-current, more-obstacles, cmems-scs, or several joined by commas "
+        "(docs/evaluation.md)",
     )
     return run_compare_cli
 
 
 def run_compare_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.compare import CompareSettings, parse_list, run_compare
-    from auvctl.evaluation.conditions import CONDITIONS, condition_overrides
+    from auvctl.evaluation.conditions import combine
     from auvctl.evaluation.registry import available_methods, seed_methods
     from auvctl.world.scenarios import SCENARIOS
 
@@ -81,10 +82,10 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         raise UserError("--strict needs --expect CSV (the file to reproduce)")
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
-    if args.condition not in CONDITIONS:
-        raise UserError(
-            f"unknown --condition {args.condition!r}; choose from {', '.join(CONDITIONS)}"
-        )
+    try:
+        condition, overrides = combine(args.condition)
+    except ValueError as exc:
+        raise UserError(f"--condition: {exc}") from None
     s = CompareSettings(
         scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
         methods=_methods(args.methods, list(available_methods()), seed_methods()),
@@ -96,8 +97,8 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         resume=args.resume,
         trajectory_runs=args.trajectories,
         progress=not args.no_progress,
-        scenario_overrides=condition_overrides(args.condition) or None,
-        condition=args.condition,
+        scenario_overrides=overrides or None,
+        condition=condition,
     )
     res = run_compare(s, log=lambda m: sys.stderr.write(m + "\n"))
     if not res["episodes_total"]:

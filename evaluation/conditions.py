@@ -1,7 +1,8 @@
 """Held-out conditions for ``auvctl compare --condition NAME``: worlds no method was
 trained or tuned on (docs/evaluation.md, "Held-out evaluation").
 
-Each condition is a set of scenario overrides applied to every scenario; run them on a
+Each condition is a set of scenario overrides applied to every scenario (several combine:
+``--condition strong-current,more-obstacles``); run them on a
 base seed that was never used before (``make heldout`` uses ``HELDOUT_SEED``) so the
 episodes themselves are new too.  Training used only the ``train`` and ``train-eval``
 seed namespaces, never ``compare``'s (auvctl.seeds).
@@ -47,5 +48,45 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
 
 
 def condition_overrides(name: str) -> dict[str, Any]:
-    """The scenario overrides of condition ``name`` (KeyError if unknown)."""
-    return dict(CONDITIONS[name][1])
+    """The scenario overrides of condition ``name``: one name, or several joined by
+    commas (``strong-current,more-obstacles``; see :func:`combine`)."""
+    return combine(name)[1]
+
+
+def combine(text: str) -> tuple[str, dict[str, Any]]:
+    """Conditions named in ``text`` (comma-separated) -> (canonical name, overrides).
+
+    The canonical name lists them in :data:`CONDITIONS` order without ``nominal``
+    (``nominal`` alone when nothing is left), so the same combination always has one
+    name.  Two conditions that set the same scenario value cannot be combined (ValueError
+    naming both); nested settings (``obstacles``) merge key by key."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in CONDITIONS]
+    if unknown or not names:
+        raise ValueError(
+            f"unknown condition {', '.join(unknown) or repr(text)}; "
+            f"choose from {', '.join(CONDITIONS)} (several joined by commas)"
+        )
+    chosen = [n for n in CONDITIONS if n in names and n != "nominal"]
+    merged: dict[str, Any] = {}
+    owner: dict[str, str] = {}
+    for n in chosen:
+        for key, value in CONDITIONS[n][1].items():
+            if isinstance(value, dict):
+                sub = merged.setdefault(key, {})
+                for k, v in value.items():
+                    _claim(owner, f"{key}.{k}", n)
+                    sub[k] = v
+            else:
+                _claim(owner, key, n)
+                merged[key] = value
+    return ",".join(chosen) or "nominal", merged
+
+
+def _claim(owner: dict[str, str], key: str, name: str) -> None:
+    if key in owner:
+        raise ValueError(
+            f"conditions {owner[key]} and {name} both set the scenario's {key}; "
+            "combine conditions that change different things"
+        )
+    owner[key] = name
