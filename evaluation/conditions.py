@@ -44,6 +44,17 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
         "the real CMEMS South China Sea current sample instead of the synthetic field",
         {"current": CurrentSpec("cmems-scs")},
     ),
+    "current-unknown": (
+        "controllers are told nothing of the current (zeros in the observation and in "
+        "info['current']); the vehicle still moves in it",
+        {"current_knowledge": {"mode": "none"}},
+    ),
+    "current-estimated": (
+        "controllers are told a DVL-like estimate of the current: the truth + a per-episode "
+        "bias (sigma 0.05 / 0.05 / 0.01 m/s) + a Gauss-Markov error (sigma 0.03 / 0.03 / "
+        "0.005 m/s, 20 s)",
+        {"current_knowledge": {"mode": "estimate"}},
+    ),
 }
 
 

@@ -58,7 +58,7 @@ class Recorder:
             return
         self.x[k] = info["auv_state"]
         self.u[k] = info["applied_input"]
-        self.vc[k] = info["current"]
+        self.vc[k] = info["truth"]["current"]  # the water the vehicle really moves in
         self.min_clear[k] = info["min_clearance"]
         self.cti[k] = info["cti_max"]
         self.t[k] = info["t"]

@@ -25,6 +25,7 @@ from auvctl.sim import Simulator
 from auvctl.world.currents import make_current
 from auvctl.world.obstacles import ObstacleField
 from auvctl.world.scenarios import Episode, generate_episode
+from auvctl.world.sensing import CurrentEstimator
 
 #: the arrays of the batch's state a snapshot holds, per part, listed explicitly; the
 #: simulator's are ``sim.x``, ``sim.u``, ``sim.status`` and ``sim.t``
@@ -132,6 +133,7 @@ class AUVAvoidCore:
         self.sim = Simulator(self.model, n=n, dt=sc.dt)
         self.current = make_current(sc.current, n, sc.box)
         self.obstacles = ObstacleField(n, sc.k_max, sc.box)
+        self.estimator = CurrentEstimator(sc.current_knowledge, n, sc.dt)
         self.max_steps = round(sc.time_limit / sc.dt)
         self.obs_dim = observation_size(config.observation.k_nearest)
         self.goal = np.zeros((n, 3))
@@ -142,7 +144,8 @@ class AUVAvoidCore:
         self.outcome = np.zeros(n, dtype=np.int64)
         self.prev_dist = np.zeros(n)
         self.episode_seed = np.zeros(n, dtype=np.int64)
-        self.vc = np.zeros((n, 3))
+        self.vc = np.zeros((n, 3))  # true current at the vehicle (NED m/s)
+        self.vc_known = self.vc  # what controllers are told (world.sensing)
         self.vc_valid = np.ones(n, dtype=bool)
         self.u_lo, self.u_hi = self.model.u_min, self.model.u_max
         self.reward = np.zeros(n)
@@ -184,6 +187,7 @@ class AUVAvoidCore:
             ep.obstacle_key,
         )
         self.current.reset(i, ep.current_rng, sc.box)
+        self.estimator.reset(i, ep.sensing_key)
         self.goal[i], self.start[i], self.los0[i] = ep.goal, ep.start, ep.los0
         self.t[i] = 0.0
         self.steps[i] = 0
@@ -227,6 +231,7 @@ class AUVAvoidCore:
         dt = self.config.scenario.dt
         _, status = self.sim.step(u, self.vc)
         self.current.advance(dt)
+        self.estimator.advance()
         self.obstacles.step(dt)
         kernels.advance_clock(self.t, self.steps, dt)
         self._evaluate(status, True)
@@ -236,10 +241,11 @@ class AUVAvoidCore:
         vc, ok = self.current.sample(self.sim.x, self.t)
         np.copyto(self.vc, vc)
         np.copyto(self.vc_valid, ok)
+        self.vc_known = self.estimator.tell(self.vc)
         ob = self.obstacles
         env_evaluate(
             self.sim.x,
-            self.vc,
+            self.vc_known,
             self.vc_valid,
             status,
             (ob.pos, ob.vel, ob.radius, ob.active),
@@ -283,6 +289,7 @@ class AUVAvoidCore:
             ("core", self, CORE_STATE, CORE_CONSTANTS),
             ("obstacles", ob, ob.STATE, ob.CONSTANTS),
             ("current", cur, cur.STATE, cur.CONSTANTS),
+            ("estimator", self.estimator, self.estimator.STATE, self.estimator.CONSTANTS),
         )
 
     def snapshot(self) -> dict[str, np.ndarray]:
@@ -351,13 +358,15 @@ class AUVAvoidCore:
                 "vel": ob.vel[i, :m].copy(),
                 "radius": ob.radius[i, :m].copy(),
             },
-            "current": self.vc[i].copy(),
+            "current": self.vc_known[i].copy(),  # what the vehicle is told
             "current_valid": bool(self.vc_valid[i]),
             "min_clearance": float(self.min_clearance[i]),
             "risk_max": float(self.risk_max[i]),
             "cti_max": float(self.cti_max[i]),
             "goal_distance": float(self.goal_dist[i]),
             "episode_seed": int(self.episode_seed[i]),
+            # for the metrics only: the harness never passes it to a controller
+            "truth": {"current": self.vc[i].copy()},
         }
 
     def info(self, i: int) -> dict[str, Any]:

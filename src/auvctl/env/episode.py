@@ -18,6 +18,11 @@ import numpy as np
 Act = Callable[[np.ndarray, dict[str, Any]], Any]
 
 
+def controller_view(info: dict[str, Any]) -> dict[str, Any]:
+    """``info`` as a controller may see it: without the ground truth kept for metrics."""
+    return {k: v for k, v in info.items() if k != "truth"}
+
+
 @dataclass
 class EpisodeEnd:
     """How an episode ended, with the per-step decision times (ns) and environment time."""
@@ -41,10 +46,11 @@ def play_episode(
 ) -> EpisodeEnd:
     """Reset ``env`` with ``seed`` and step it with ``act`` until the episode ends.
 
-    ``on_reset(info)`` runs after the reset (a controller's ``reset``), ``on_step(k,
-    info)`` after step k.  With ``catch``, an exception from ``act`` or a ``ValueError``
-    from the environment (a NaN or malformed action) ends the episode as
-    ``controller_error``: a controller never takes the caller down.
+    ``act`` sees :func:`controller_view` of the info (no ground truth); ``on_reset`` and
+    ``on_step`` get the whole info (for the metrics: pass a controller the view).  With
+    ``catch``, an exception from ``act`` or a ``ValueError`` from the environment (a NaN
+    or malformed action) ends the episode as ``controller_error``: a controller never
+    takes the caller down.
     """
     obs, info = env.reset(seed=seed)
     if on_reset is not None:
@@ -53,7 +59,7 @@ def play_episode(
     while True:
         t0 = time.perf_counter_ns()
         try:
-            action = act(obs, info)
+            action = act(obs, controller_view(info))
         except Exception as exc:
             if not catch:
                 raise

@@ -17,6 +17,7 @@ import numpy as np
 from auvctl.numerics import dot, norm
 from auvctl.world.currents import CurrentSpec
 from auvctl.world.geometry import Box
+from auvctl.world.sensing import CurrentKnowledge
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class Scenario:
     clearance_start_goal: float = 5.0  # min obstacle clearance from start and goal at t = 0
     current: CurrentSpec = field(default_factory=CurrentSpec)
     k_max: int = 8  # obstacle slots per environment
+    # what controllers are told of the current (auvctl.world.sensing); the paper: the truth
+    current_knowledge: CurrentKnowledge = field(default_factory=CurrentKnowledge)
 
     def __post_init__(self) -> None:
         for name in ("dt", "time_limit", "sensing_range", "auv_radius", "nominal_speed"):
@@ -70,11 +73,16 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: time_limit / dt exceeds 10,000,000 steps")
 
     def with_overrides(self, **kw: Any) -> Scenario:
-        """A copy with fields replaced (``obstacles`` may be given as a dict of fields)."""
+        """A copy with fields replaced (``obstacles`` and ``current_knowledge`` may be given
+        as a dict of fields)."""
         if isinstance(kw.get("obstacles"), dict):
             kw["obstacles"] = dataclasses.replace(self.obstacles, **kw["obstacles"])
         if isinstance(kw.get("current"), str):
             kw["current"] = CurrentSpec(kw["current"])
+        if isinstance(kw.get("current_knowledge"), dict):
+            kw["current_knowledge"] = dataclasses.replace(
+                self.current_knowledge, **kw["current_knowledge"]
+            )
         return dataclasses.replace(self, **kw)
 
     def as_dict(self) -> dict[str, Any]:
@@ -141,6 +149,7 @@ class Episode:
     obs_elev: np.ndarray  # (m,)
     obstacle_key: int
     current_rng: np.random.Generator
+    sensing_key: int = 0  # seeds what the vehicle is told (auvctl.world.sensing)
 
     @property
     def los0(self) -> float:
@@ -156,7 +165,9 @@ def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
 def generate_episode(sc: Scenario, seed: int) -> Episode:
     """The world of episode ``seed`` of scenario ``sc`` (deterministic in both)."""
     ss = np.random.SeedSequence(int(seed))
-    g_geo, g_obs, g_cur = (np.random.default_rng(s) for s in ss.spawn(3))
+    # a fourth child for sensing: the first three are those spawn(3) gives, so adding it
+    # changed no world
+    g_geo, g_obs, g_cur, g_sense = (np.random.default_rng(s) for s in ss.spawn(4))
     box = sc.box
     # start and goal, about 80 m apart across the box centre
     for _ in range(1000):
@@ -239,4 +250,5 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
         obs_elev=np.array(elv),
         obstacle_key=int(g_obs.integers(0, 2**63)),
         current_rng=g_cur,
+        sensing_key=int(g_sense.integers(0, 2**63)),
     )
