@@ -55,6 +55,23 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
         "0.005 m/s, 20 s)",
         {"current_knowledge": {"mode": "estimate"}},
     ),
+    "fin-stuck": (
+        "one fin (rudder or stern plane, equally likely) freezes where it is at a time drawn "
+        "uniformly in 5-30 s",
+        {"faults": {"stuck_fin": True}},
+    ),
+    "fin-slow": (
+        "the fins slew at a quarter of their 30 deg/s",
+        {"faults": {"fin_rate_scale": 0.25}},
+    ),
+    "thrust-loss": (
+        "the propeller delivers 40-70 % of the commanded thrust (uniform per episode)",
+        {"faults": {"thrust_scale": (0.4, 0.7)}},
+    ),
+    "actuator-delay": (
+        "every command reaches the actuators 0.3 s late",
+        {"faults": {"delay": 0.3}},
+    ),
 }
 
 

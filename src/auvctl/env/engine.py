@@ -9,6 +9,7 @@ parts, then compute geometry, risk, observation, reward terms and termination.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ from auvctl.numerics import norm
 from auvctl.risk import RiskConfig
 from auvctl.sim import Simulator
 from auvctl.world.currents import make_current
+from auvctl.world.faults import ActuatorChannel
 from auvctl.world.obstacles import ObstacleField
 from auvctl.world.scenarios import Episode, generate_episode
 from auvctl.world.sensing import CurrentEstimator
@@ -134,6 +136,8 @@ class AUVAvoidCore:
         self.current = make_current(sc.current, n, sc.box)
         self.obstacles = ObstacleField(n, sc.k_max, sc.box)
         self.estimator = CurrentEstimator(sc.current_knowledge, n, sc.dt)
+        rate = self.model.params["delta_rate_max"]
+        self.actuators = ActuatorChannel(sc.faults, n, sc.dt, rate if rate > 0 else math.inf)
         self.max_steps = round(sc.time_limit / sc.dt)
         self.obs_dim = observation_size(config.observation.k_nearest)
         self.goal = np.zeros((n, 3))
@@ -188,6 +192,7 @@ class AUVAvoidCore:
         )
         self.current.reset(i, ep.current_rng, sc.box)
         self.estimator.reset(i, ep.sensing_key)
+        self.actuators.reset(i, ep.fault_key, np.array([trim, 0.0, 0.0]))
         self.goal[i], self.start[i], self.los0[i] = ep.goal, ep.start, ep.los0
         self.t[i] = 0.0
         self.steps[i] = 0
@@ -227,7 +232,7 @@ class AUVAvoidCore:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every slot by one step; returns (reward, terminated, truncated)."""
-        u = self.action_to_input(action)
+        u = self.actuators.apply(self.action_to_input(action), self.sim.u, self.steps)
         dt = self.config.scenario.dt
         _, status = self.sim.step(u, self.vc)
         self.current.advance(dt)
@@ -290,6 +295,7 @@ class AUVAvoidCore:
             ("obstacles", ob, ob.STATE, ob.CONSTANTS),
             ("current", cur, cur.STATE, cur.CONSTANTS),
             ("estimator", self.estimator, self.estimator.STATE, self.estimator.CONSTANTS),
+            ("actuators", self.actuators, self.actuators.STATE, self.actuators.CONSTANTS),
         )
 
     def snapshot(self) -> dict[str, np.ndarray]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from auvctl.numerics import dot, norm
 from auvctl.world.currents import CurrentSpec
+from auvctl.world.faults import ActuatorFaults
 from auvctl.world.geometry import Box
 from auvctl.world.sensing import CurrentKnowledge
 
@@ -61,6 +62,7 @@ class Scenario:
     k_max: int = 8  # obstacle slots per environment
     # what controllers are told of the current (auvctl.world.sensing); the paper: the truth
     current_knowledge: CurrentKnowledge = field(default_factory=CurrentKnowledge)
+    faults: ActuatorFaults = field(default_factory=ActuatorFaults)  # auvctl.world.faults
 
     def __post_init__(self) -> None:
         for name in ("dt", "time_limit", "sensing_range", "auv_radius", "nominal_speed"):
@@ -73,16 +75,15 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: time_limit / dt exceeds 10,000,000 steps")
 
     def with_overrides(self, **kw: Any) -> Scenario:
-        """A copy with fields replaced (``obstacles`` and ``current_knowledge`` may be given
-        as a dict of fields)."""
+        """A copy with fields replaced (``obstacles``, ``current_knowledge`` and ``faults``
+        may be given as a dict of fields)."""
         if isinstance(kw.get("obstacles"), dict):
             kw["obstacles"] = dataclasses.replace(self.obstacles, **kw["obstacles"])
         if isinstance(kw.get("current"), str):
             kw["current"] = CurrentSpec(kw["current"])
-        if isinstance(kw.get("current_knowledge"), dict):
-            kw["current_knowledge"] = dataclasses.replace(
-                self.current_knowledge, **kw["current_knowledge"]
-            )
+        for name in ("current_knowledge", "faults"):
+            if isinstance(kw.get(name), dict):
+                kw[name] = dataclasses.replace(getattr(self, name), **kw[name])
         return dataclasses.replace(self, **kw)
 
     def as_dict(self) -> dict[str, Any]:
@@ -150,6 +151,7 @@ class Episode:
     obstacle_key: int
     current_rng: np.random.Generator
     sensing_key: int = 0  # seeds what the vehicle is told (auvctl.world.sensing)
+    fault_key: int = 0  # seeds its actuator faults (auvctl.world.faults)
 
     @property
     def los0(self) -> float:
@@ -165,9 +167,9 @@ def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
 def generate_episode(sc: Scenario, seed: int) -> Episode:
     """The world of episode ``seed`` of scenario ``sc`` (deterministic in both)."""
     ss = np.random.SeedSequence(int(seed))
-    # a fourth child for sensing: the first three are those spawn(3) gives, so adding it
-    # changed no world
-    g_geo, g_obs, g_cur, g_sense = (np.random.default_rng(s) for s in ss.spawn(4))
+    # children 4 and 5 for sensing and faults: the first three are those spawn(3) gives,
+    # so adding them changed no world
+    g_geo, g_obs, g_cur, g_sense, g_fault = (np.random.default_rng(s) for s in ss.spawn(5))
     box = sc.box
     # start and goal, about 80 m apart across the box centre
     for _ in range(1000):
@@ -251,4 +253,5 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
         obstacle_key=int(g_obs.integers(0, 2**63)),
         current_rng=g_cur,
         sensing_key=int(g_sense.integers(0, 2**63)),
+        fault_key=int(g_fault.integers(0, 2**63)),
     )
