@@ -1,4 +1,5 @@
-"""``auvctl compare`` and ``auvctl report``: argument set-up and run functions."""
+"""``auvctl compare``, ``auvctl report`` and ``auvctl robustness``: argument set-up and run
+functions."""
 
 from __future__ import annotations
 
@@ -161,4 +162,73 @@ def run_report_cli(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as exc:
             raise UserError(f"--readme {path}: {exc}") from None
         print(f"report: reproduction tables and claims copied into {path}")
+    return 0
+
+
+def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    from auvctl.evaluation.robustness import ROBUSTNESS_RUNS, ROBUSTNESS_SEED, SWEEPS
+
+    sp.add_argument(
+        "--sweeps",
+        default="all",
+        help=f"comma-separated built-in sweeps: {', '.join(SWEEPS)}, or all (default)",
+    )
+    sp.add_argument(
+        "--sweep",
+        action="append",
+        metavar="KEY=V1,V2",
+        help="a sweep of your own over a scenario setting, e.g. faults.delay=0,0.3,0.9 "
+        "(repeatable; given alone it replaces --sweeps)",
+    )
+    sp.add_argument("--methods", default="all", help="comma-separated method names, or all")
+    sp.add_argument("--scenarios", default="all", help="comma-separated scenarios, or all")
+    sp.add_argument(
+        "--runs",
+        type=_positive_int,
+        default=ROBUSTNESS_RUNS,
+        help=f"episodes per scenario and level (default {ROBUSTNESS_RUNS})",
+    )
+    sp.add_argument(
+        "--seed", type=_positive_int, default=ROBUSTNESS_SEED, help=f"base seed ({ROBUSTNESS_SEED})"
+    )
+    sp.add_argument("--out", default="runs/robustness", help="output folder")
+    sp.add_argument("--workers", type=_positive_int, default=0, help="worker processes")
+    sp.add_argument(
+        "--report-only",
+        action="store_true",
+        help="only regenerate the tables and figure from the folders in --out",
+    )
+    return run_robustness_cli
+
+
+def run_robustness_cli(args: argparse.Namespace) -> int:
+    from auvctl.evaluation.compare import parse_list
+    from auvctl.evaluation.registry import available_methods
+    from auvctl.evaluation.robustness import SWEEPS, parse_sweep, run_robustness
+    from auvctl.evaluation.robustness_report import write_robustness_report
+    from auvctl.world.scenarios import SCENARIOS
+
+    custom = [parse_sweep(t) for t in args.sweep or []]
+    sweeps = custom
+    if not custom or args.sweeps != "all":
+        sweeps = [SWEEPS[n] for n in parse_list(args.sweeps, SWEEPS, "sweeps")] + custom
+    out = Path(args.out)
+    if str(out).strip() in ("", "."):
+        raise UserError("--out must name a folder for the results (not the current folder)")
+    if args.runs < 1:
+        raise UserError("--runs must be at least 1")
+    if not args.report_only:
+        methods = _methods(args.methods, list(available_methods()), [])
+        scenarios = parse_list(args.scenarios, SCENARIOS, "scenarios")
+        log = lambda m: sys.stderr.write(m + "\n")  # noqa: E731
+        run_robustness(sweeps, methods, scenarios, args.runs, args.seed, out, args.workers, log)
+    n = write_robustness_report(out, sweeps)
+    if not n:
+        raise UserError(
+            f"{out} holds no robustness runs (run auvctl robustness without --report-only first)"
+        )
+    print(
+        f"robustness: {n} cells in {out}/robustness.csv, figure {out}/robustness.png, "
+        f"table {out}/robustness.md"
+    )
     return 0

@@ -25,6 +25,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "regenerate tables and figures from a compare folder",
         "auvctl.evaluation.cli:register_report",
     ),
+    "robustness": (
+        "every method under graded faults and sensing: degradation tables and figures",
+        "auvctl.evaluation.cli:register_robustness",
+    ),
     "train": (
         "train a learned method (resumable, safe checkpoints)",
         "auvctl.commands.train:register",

@@ -1,0 +1,63 @@
+"""The robustness tier: sweeps, their folders, the tables, the command."""
+
+import csv
+import json
+
+import pytest
+from conftest import assert_user_error
+
+from auvctl.cli import main
+from auvctl.errors import UserError
+from auvctl.evaluation.robustness import SWEEPS, level_folder, parse_sweep
+
+
+def test_levels_that_change_nothing_share_the_nominal_folder(tmp_path):
+    for sw in SWEEPS.values():
+        folders = [level_folder(tmp_path, sw, i) for i in range(len(sw.levels))]
+        assert folders[0] == tmp_path / "nominal"  # every built-in sweep starts at nominal
+        assert len(set(folders)) == len(folders)
+        assert all(f.parent.name == sw.name for f in folders[1:])
+
+
+def test_custom_sweeps_parse_and_check_their_values():
+    sw = parse_sweep("faults.delay=0,0.3")
+    assert sw.levels == (0.0, 0.3) and sw.overrides(0.3) == {"faults": {"delay": 0.3}}
+    assert parse_sweep("faults.thrust_scale=1,0.5").levels[1] == (0.5, 0.5)
+    assert parse_sweep("current_knowledge.mode=truth,none").levels == ("truth", "none")
+    with pytest.raises(UserError, match=r"faults\.nonsense"):
+        parse_sweep("faults.nonsense=1,2")
+    with pytest.raises(UserError, match="delay must be between"):
+        parse_sweep("faults.delay=0,-4")
+    with pytest.raises(UserError, match="KEY=V1,V2"):
+        parse_sweep("faults.delay")
+
+
+def test_robustness_runs_levels_and_writes_the_tables(tmp_path, capsys):
+    out = tmp_path / "rob"
+    args = ["robustness", "--methods", "apf,rmpc", "--scenarios", "static", "--runs", "1",
+            "--sweeps", "actuator-delay", "--sweep", "faults.fin_rate_scale=1,0.2",
+            "--out", str(out), "--workers", "1"]  # fmt: skip
+    assert main(args) == 0
+    assert (out / "nominal" / "episodes.csv").exists()
+    assert (out / "actuator-delay" / "0.6" / "episodes.csv").exists()
+    assert (out / "faults.fin_rate_scale" / "0.2" / "episodes.csv").exists()
+    meta = json.loads((out / "actuator-delay" / "0.4" / "run.json").read_text())
+    assert meta["condition"] == "faults.delay=0.4" and meta["base_seed"] == 4242
+    rows = list(csv.DictReader((out / "robustness.csv").open()))
+    assert len(rows) == 2 * (4 + 2)  # methods x levels
+    paired = list(csv.DictReader((out / "robustness_paired.csv").open()))
+    assert len(paired) == 4 + 2 and {p["reference"] for p in paired} == {"rmpc"}
+    assert {r["sweep"] for r in rows} == {"actuator-delay", "faults.fin_rate_scale"}
+    assert (out / "robustness.png").exists() and "## actuator-delay" in (
+        out / "robustness.md"
+    ).read_text()
+    before = (out / "robustness.csv").read_text()
+    assert main([*args, "--report-only"]) == 0  # the same tables from the same folders
+    assert (out / "robustness.csv").read_text() == before
+
+
+def test_robustness_bad_input_is_one_line(tmp_path):
+    base = ["robustness", "--methods", "apf", "--out", str(tmp_path / "o")]
+    assert_user_error([*base, "--sweeps", "typhoon"], tmp_path, match="unknown sweep")
+    assert_user_error([*base, "--sweep", "faults.delay=abc"], tmp_path, match="faults.delay")
+    assert_user_error([*base, "--report-only"], tmp_path, match="holds no robustness runs")
