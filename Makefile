@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare heldout results bench weights clean
+.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
@@ -15,6 +15,7 @@ help:
 	@echo "make test-all  also the slow tests"
 	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
 	@echo "make heldout   every method under held-out conditions into runs/heldout (~15 min)"
+	@echo "make robustness every method under graded faults and sensing into runs/robustness"
 	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
 	@echo "make bench     print performance figures"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
@@ -50,6 +51,11 @@ heldout: setup
 	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $(HELDOUT_SEED) \
 	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
 	done
+
+# the robustness tier (docs/robustness.md): every built-in sweep, every method
+ROBUSTNESS_OUT ?= runs/robustness
+robustness: setup
+	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT)
 
 # the committed results: main comparison, every training seed on the same episodes
 # (across-seed claims), held-out runs, Fig. 5 curves of every learned method, README tables
