@@ -57,7 +57,7 @@ class Recorder:
         if k >= self.x.shape[0]:
             return
         self.x[k] = info["auv_state"]
-        self.u[k] = info["applied_input"]
+        self.u[k] = info["truth"]["applied_input"]  # what the actuators really did
         self.vc[k] = info["truth"]["current"]  # the water the vehicle really moves in
         self.min_clear[k] = info["min_clearance"]
         self.cti[k] = info["cti_max"]

@@ -12,11 +12,14 @@ reasons of the settings: docs/scenarios.md; the tier: docs/robustness.md.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from auvctl.env import make_config
+from auvctl.env.engine import AUVAvoidCore
 from auvctl.errors import UserError
 from auvctl.evaluation.compare import CompareSettings, run_compare
 from auvctl.world.scenarios import SCENARIOS, get_scenario
@@ -85,37 +88,75 @@ SWEEPS: dict[str, Sweep] = {
 }
 
 
+#: the scenario parts whose fields ``--sweep`` may vary (besides numeric scenario fields)
+SWEEPABLE_PARTS = ("faults", "current_knowledge", "obstacles")
+_LABEL = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]*")
+
+
 def parse_sweep(text: str) -> Sweep:
-    """``KEY=V1,V2,...`` (numbers, or words) -> a custom sweep named after KEY."""
+    """``KEY=V1,V2,...`` -> a custom sweep named after KEY; every level is checked by
+    building its scenarios, an episode and an environment (UserError if one fails)."""
     key, sep, values = text.partition("=")
     key = key.strip()
     labels = tuple(v.strip() for v in values.split(",") if v.strip())
     if not sep or not key or not labels:
         raise UserError(f"--sweep {text!r}: write KEY=V1,V2,... (e.g. faults.delay=0,0.3)")
-    head, _, leaf = key.partition(".")
-    default = getattr(getattr(get_scenario("static"), head, None), leaf, None) if leaf else None
-    levels = tuple(_value(v) for v in labels)
-    if isinstance(default, tuple):  # a range setting: one value is the range (v, v)
-        levels = tuple((v,) * len(default) if isinstance(v, float) else v for v in levels)
-    sweep = Sweep(key, key, levels, labels, key)
-    for level in levels:  # a bad key or value fails here, before anything runs
-        try:
-            get_scenario("static").with_overrides(**sweep.overrides(level))
-        except (TypeError, ValueError) as exc:
-            raise UserError(f"--sweep {text!r}: {exc}") from None
+    for lab in labels:
+        if not _LABEL.fullmatch(lab):
+            raise UserError(f"--sweep {text!r}: {lab!r} may hold only letters, digits and ._+-")
+    default = _default(key, text)
+    sweep = Sweep(key, key, tuple(_convert(v, default, text) for v in labels), labels, key)
+    for level in sweep.levels:
+        _check_level(sweep, level, text)
     return sweep
 
 
-def _value(text: str) -> Any:
-    if text.lower() in ("true", "false"):
-        return text.lower() == "true"
+def _default(key: str, text: str) -> Any:
+    """The static scenario's value of ``key``, if ``--sweep`` may vary it."""
+    sc = get_scenario("static")
+    head, _, leaf = key.partition(".")
+    part = getattr(sc, head, None)
+    if leaf and head in SWEEPABLE_PARTS and leaf in {f.name for f in fields(part)}:
+        return getattr(part, leaf)
+    if not leaf and isinstance(part, int | float) and not isinstance(part, bool):
+        return part
+    raise UserError(
+        f"--sweep {text!r}: cannot sweep {key}; sweep a field of "
+        f"{', '.join(SWEEPABLE_PARTS)} (faults.delay) or a numeric scenario field"
+    )
+
+
+def _convert(label: str, default: Any, text: str) -> Any:
+    """A level's label as a value of the default's type (a number for a tuple: repeated)."""
+    if isinstance(default, tuple):
+        return tuple(_convert(label, d, text) for d in default)
+    if isinstance(default, bool):
+        if label.lower() not in ("true", "false", "yes", "no"):
+            raise UserError(f"--sweep {text!r}: {label!r} must be true or false")
+        return label.lower() in ("true", "yes")
+    if isinstance(default, str):
+        return label
     try:
-        v = float(text)
+        v = float(label)
     except ValueError:
-        return text
+        raise UserError(f"--sweep {text!r}: {label!r} is not a number") from None
     if not math.isfinite(v):
-        raise UserError(f"--sweep: {text!r} is not a finite number")
+        raise UserError(f"--sweep {text!r}: {label!r} is not a finite number")
+    if isinstance(default, int):
+        if v != int(v):
+            raise UserError(f"--sweep {text!r}: {label!r} must be a whole number")
+        return int(v)
     return v
+
+
+def _check_level(sweep: Sweep, level: Any, text: str) -> None:
+    try:
+        for name in SCENARIOS:
+            sc = get_scenario(name).with_overrides(**sweep.overrides(level))
+            core = AUVAvoidCore(make_config(sc), n=1)
+            core.reset_env(0, 0)
+    except (TypeError, ValueError, IndexError, AttributeError, RuntimeError) as exc:
+        raise UserError(f"--sweep {text!r}: {exc}") from None
 
 
 def level_folder(out: Path, sweep: Sweep, index: int) -> Path:

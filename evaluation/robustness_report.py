@@ -91,16 +91,26 @@ def _paired(sweep: str, level: str, rows: list[dict[str, Any]]) -> list[dict[str
 
 
 def collect(out: Path, sweeps: list[Sweep]) -> tuple[list[dict], list[dict], dict[str, Any]]:
-    """Summary rows, paired rows and the runs' settings of every level found under ``out``."""
+    """Summary rows, paired rows and the runs' settings of every level found under ``out``.
+
+    Within a sweep only the episodes (method, scenario, run) that every level holds count,
+    so the levels compare the same episodes even where a shared folder (``nominal``) holds
+    more runs from another invocation."""
     cells, paired, meta = [], [], {}
     for sw in sweeps:
+        levels = {}
         for i, label in enumerate(sw.labels):
             folder = level_folder(out, sw, i)
-            if not (folder / "episodes.csv").exists():
-                continue
-            rows = load_episodes(folder)
-            if not meta and (folder / "run.json").exists():
-                meta = json.loads((folder / "run.json").read_text())
+            if (folder / "episodes.csv").exists():
+                levels[label] = load_episodes(folder)
+                if not meta and (folder / "run.json").exists():
+                    meta = json.loads((folder / "run.json").read_text())
+        if not levels:
+            continue
+        keys = [{(r["method"], r["scenario"], r["run"]) for r in rows} for rows in levels.values()]
+        common = set.intersection(*keys)
+        for label, rows in levels.items():
+            rows = [r for r in rows if (r["method"], r["scenario"], r["run"]) in common]
             for m in dict.fromkeys(r["method"] for r in rows):
                 cells.append(_cell(sw.name, label, m, [r for r in rows if r["method"] == m]))
             paired += _paired(sw.name, label, rows)

@@ -17,7 +17,7 @@ import numpy as np
 
 from auvctl.control.base import Controller
 from auvctl.env.config import make_config
-from auvctl.env.episode import controller_view, play_episode
+from auvctl.env.episode import controller_config, controller_view, play_episode
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.evaluation.metrics import Recorder, episode_metrics
 from auvctl.evaluation.registry import MethodSpec
@@ -79,7 +79,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
         traj_obs.append(inf["obstacles"]["pos"].copy())
 
     def on_reset(info: dict[str, Any]) -> None:
-        ctrl.reset(task.seed, {**controller_view(info), "config": env.config})
+        ctrl.reset(task.seed, {**controller_view(info), "config": controller_config(env.config)})
         rec.start(info)
         if task.record_trajectory:
             sample(info)

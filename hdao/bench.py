@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from auvctl.env.episode import controller_view
 from auvctl.errors import UserError
 from auvctl.hdao.config import METHOD_CONFIGS, TrainConfig
 from auvctl.hdao.policy import HDAOController, PolicyController
@@ -87,11 +88,11 @@ def _bench_capf_td3(decisions: int) -> dict[str, Any]:
         ctrl = CAPFTD3Controller(Path(tmp) / "policy")
         env = tr.eval_envs[0].env
         obs, info = env.reset(seed=1)
-        ctrl.reset(1, {**info, "config": env.config})
+        ctrl.reset(1, {**controller_view(info), "config": env.config})
 
         def decide() -> None:
             ctrl._k = 0
-            ctrl.act(obs, info)
+            ctrl.act(obs, controller_view(info))
 
         return {
             "env_steps_per_s": (tr.env_steps - start) / dt,

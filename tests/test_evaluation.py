@@ -61,7 +61,7 @@ def test_small_compare_writes_every_file(tmp_path):
         assert (tmp_path / "a" / f).stat().st_size > 0, f
     assert (tmp_path / "a" / "trajectories" / "apf" / "static" / "run0000.npz").exists()
     tex = (tmp_path / "a" / "table4.tex").read_text()
-    assert "not run here: HDAO, RMPC, C-APF-TD3" in tex
+    assert "not run here: HDAO, HDAO (paper), RMPC, C-APF-TD3" in tex
     assert "APF" in (tmp_path / "a" / "table_all.tex").read_text()
 
 
@@ -203,8 +203,9 @@ def test_metrics_on_a_hand_built_trajectory():
         rec.record(
             {
                 "auv_state": np.r_[k * 1.0, 0, 10, 0, 0, 0, 1.0, 0, 0, 0, 0, 0],
-                "applied_input": np.array([4.0, d, 0.0]),
-                "current": np.zeros(3),
+                "applied_input": np.array([9.0, 0.0, 0.0]),  # what the controller is told
+                "current": np.ones(3),
+                "truth": {"applied_input": np.array([4.0, d, 0.0]), "current": np.zeros(3)},
                 "min_clearance": 5.0 - k,
                 "cti_max": 0.1 * k,
                 "t": 0.1 * k,

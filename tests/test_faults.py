@@ -87,3 +87,11 @@ def test_bad_faults_are_refused():
         ActuatorFaults(thrust_scale=(0.8, 0.5))
     with pytest.raises(ValueError, match="delay"):
         ActuatorFaults(delay=-1.0)
+
+
+def test_thrust_loss_is_not_reported_to_controllers():
+    core = _core(thrust_scale=(0.5, 0.5))
+    _fly(core, [1.0, 0.0, 0.0], 3)
+    info = core.info(0)
+    assert info["applied_input"][0] == pytest.approx(core.u_hi[0])  # what it asked for
+    assert info["truth"]["applied_input"][0] == pytest.approx(0.5 * core.u_hi[0])

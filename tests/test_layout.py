@@ -72,3 +72,12 @@ def test_snapshot_lists_its_fields_and_restore_refuses_a_mismatch():
         other.restore({**snap, "core.u_lo": snap["core.u_lo"] + 1})
     for k, v in before.items():  # a refused restore changed nothing
         np.testing.assert_array_equal(other.snapshot()[k], v)
+
+
+def test_a_kernel_compiled_with_another_layout_is_refused(monkeypatch):
+    from auvctl.env import evaluate
+
+    evaluate.check_compiled_layout()  # today's kernels: fine
+    monkeypatch.setattr(evaluate, "LAYOUT_KEY", evaluate.LAYOUT_KEY + 1)  # layout edited
+    with pytest.raises(RuntimeError, match=r"delete .*evaluate"):
+        evaluate.check_compiled_layout()

@@ -24,8 +24,21 @@ def test_custom_sweeps_parse_and_check_their_values():
     assert sw.levels == (0.0, 0.3) and sw.overrides(0.3) == {"faults": {"delay": 0.3}}
     assert parse_sweep("faults.thrust_scale=1,0.5").levels[1] == (0.5, 0.5)
     assert parse_sweep("current_knowledge.mode=truth,none").levels == ("truth", "none")
-    with pytest.raises(UserError, match=r"faults\.nonsense"):
+    with pytest.raises(UserError, match=r"cannot sweep faults\.nonsense"):
         parse_sweep("faults.nonsense=1,2")
+    assert parse_sweep("k_max=8,12").levels == (8, 12)  # whole numbers stay ints
+    assert parse_sweep("obstacles.count=4,8").levels == ((4, 4), (8, 8))
+    for bad, why in (
+        ("k_max=8.5", "whole number"),
+        ("obstacles.count=12", "needs k_max"),
+        ("name=foo", "cannot sweep name"),
+        ("box.x=1", "cannot sweep box"),
+        ("faults.delay=0.25", "whole number of 0.1 s steps"),
+        ("faults.stuck_fin=maybe", "true or false"),
+        ("faults.delay=../x", "letters, digits"),
+    ):
+        with pytest.raises(UserError, match=why):
+            parse_sweep(bad)
     with pytest.raises(UserError, match="delay must be between"):
         parse_sweep("faults.delay=0,-4")
     with pytest.raises(UserError, match="KEY=V1,V2"):

@@ -94,3 +94,24 @@ def test_bad_knowledge_is_refused():
         CurrentKnowledge(mode="psychic")
     with pytest.raises(ValueError, match="noise_tau"):
         CurrentKnowledge(noise_tau=0.0)
+
+
+def test_the_vector_env_tells_what_the_single_env_tells():
+    from auvctl.env.vector import AUVAvoidVectorEnv
+
+    sc = get_scenario("low-speed").with_overrides(current_knowledge={"mode": "none"})
+    venv = AUVAvoidVectorEnv(num_envs=2, config=make_config(sc))
+    _, infos = venv.reset(seed=5)
+    assert np.all(infos["current"] == 0)
+    assert np.linalg.norm(infos["truth"]["current"], axis=1).min() > 0
+
+
+def test_controllers_get_a_config_without_faults_or_estimate_errors():
+    from auvctl.env.episode import controller_config
+
+    sc = get_scenario("static").with_overrides(
+        faults={"delay": 0.3}, current_knowledge={"mode": "estimate"}
+    )
+    seen = controller_config(make_config(sc)).scenario
+    assert not seen.faults.active and seen.current_knowledge.mode == "truth"
+    assert seen.obstacles == sc.obstacles and seen.dt == sc.dt

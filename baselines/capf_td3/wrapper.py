@@ -25,6 +25,7 @@ import numpy as np
 
 from auvctl.baselines.capf_td3.guidance import CAPFConfig, CAPFGuidance
 from auvctl.control.autopilot import Autopilot
+from auvctl.env.episode import controller_view
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.world.scenarios import Scenario
 
@@ -139,8 +140,8 @@ class CAPFTD3Env(gym.Wrapper):
             kwargs["seed"] = int(self.seeds())
         obs, info = self.env.reset(**kwargs)
         self.layer.reset()
-        self._info = info
-        return self.layer.augment(obs, info), info
+        self._info = controller_view(info)  # the C-APF layer never sees the truth
+        return self.layer.augment(obs, self._info), info
 
     def env_action(self, action: np.ndarray) -> np.ndarray:
         """The environment's normalised action for a TD3 correction ``action``."""
@@ -151,11 +152,11 @@ class CAPFTD3Env(gym.Wrapper):
         total = 0.0
         for _ in range(self.cfg.decision_steps):
             obs, r, term, trunc, info = self.env.step(self.layer.env_action(a, self._info))
-            self._info = info
+            self._info = controller_view(info)
             total += float(r)
             if term or trunc:
                 break
         r_path = -self.cfg.lambda_path * float(np.abs(a[:2]).sum())
         info = dict(info)
         info["reward_terms"] = {**info["reward_terms"], "path": r_path}
-        return self.layer.augment(obs, info), total + r_path, term, trunc, info
+        return self.layer.augment(obs, self._info), total + r_path, term, trunc, info

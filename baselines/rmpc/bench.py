@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from auvctl.baselines.rmpc.controller import RMPCController
+from auvctl.env.episode import controller_view
 from auvctl.env.gym_env import AUVAvoidEnv
 
 
@@ -21,10 +22,10 @@ def bench_mpc(args: argparse.Namespace | None = None) -> tuple[dict[str, Any], s
         if ep == 1:
             ctrl.timings.clear()
         obs, info = env.reset(seed=900_000 + ep)
-        ctrl.reset(ep, {**info, "config": env.config})
+        ctrl.reset(ep, {**controller_view(info), "config": env.config})
         steps = 0
         while True:
-            obs, _, term, trunc, info = env.step(ctrl.act(obs, info))
+            obs, _, term, trunc, info = env.step(ctrl.act(obs, controller_view(info)))
             steps += 1
             if term or trunc or (quick and steps >= 200):
                 break

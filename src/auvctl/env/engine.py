@@ -17,7 +17,7 @@ import numpy as np
 from auvctl import kernels
 from auvctl.env import layout
 from auvctl.env.config import EnvConfig
-from auvctl.env.evaluate import env_evaluate
+from auvctl.env.evaluate import check_compiled_layout, env_evaluate
 from auvctl.env.layout import OUTCOMES, REWARD_TERMS, RUNNING, observation_size
 from auvctl.model import AUVModel, initial_state
 from auvctl.numerics import norm
@@ -95,6 +95,7 @@ def kernel_parameters(config: EnvConfig, max_steps: int) -> tuple[np.ndarray, np
         "scale_radius": layout.SCALE_RADIUS,
         "scale_current": layout.SCALE_CURRENT,
     }
+    assert set(values) == set(layout.FLOAT_PARAMETERS), "kernel_parameters and layout differ"
     fp = np.array([float(values[k]) for k in layout.FLOAT_PARAMETERS])
     ints = {
         "risk": layout.RISK_IDS[config.risk],
@@ -149,7 +150,7 @@ class AUVAvoidCore:
         self.prev_dist = np.zeros(n)
         self.episode_seed = np.zeros(n, dtype=np.int64)
         self.vc = np.zeros((n, 3))  # true current at the vehicle (NED m/s)
-        self.vc_known = self.vc  # what controllers are told (world.sensing)
+        self.vc_known = self.estimator.tell(self.vc)  # what controllers are told
         self.vc_valid = np.ones(n, dtype=bool)
         self.u_lo, self.u_hi = self.model.u_min, self.model.u_max
         self.reward = np.zeros(n)
@@ -164,6 +165,7 @@ class AUVAvoidCore:
         self._done = np.zeros((n, 2), dtype=bool)
         self._u = np.zeros((n, 3))
         self._fp, self._ip = kernel_parameters(config, self.max_steps)
+        check_compiled_layout()
 
     # ------------------------------------------------------------------ reset
     def reset_env(self, i: int, seed: int) -> Episode:
@@ -356,7 +358,7 @@ class AUVAvoidCore:
         return {
             "t": float(self.t[i]),
             "auv_state": self.sim.x[i].copy(),
-            "applied_input": self.sim.u[i].copy(),
+            "applied_input": self.actuators.reported(self.sim.u)[i].copy(),
             "goal": self.goal[i].copy(),
             "start": self.start[i].copy(),
             "obstacles": {
@@ -372,7 +374,7 @@ class AUVAvoidCore:
             "goal_distance": float(self.goal_dist[i]),
             "episode_seed": int(self.episode_seed[i]),
             # for the metrics only: the harness never passes it to a controller
-            "truth": {"current": self.vc[i].copy()},
+            "truth": {"current": self.vc[i].copy(), "applied_input": self.sim.u[i].copy()},
         }
 
     def info(self, i: int) -> dict[str, Any]:

@@ -6,6 +6,7 @@ batched core instead (``auvctl.hdao.trainer``), the same episodes and outcome co
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,6 +15,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from auvctl.env.config import EnvConfig
+from auvctl.world.faults import ActuatorFaults
+from auvctl.world.sensing import CurrentKnowledge
+
 #: ``act(observation, info) -> action``: a controller's decision function
 Act = Callable[[np.ndarray, dict[str, Any]], Any]
 
@@ -21,6 +26,15 @@ Act = Callable[[np.ndarray, dict[str, Any]], Any]
 def controller_view(info: dict[str, Any]) -> dict[str, Any]:
     """``info`` as a controller may see it: without the ground truth kept for metrics."""
     return {k: v for k, v in info.items() if k != "truth"}
+
+
+def controller_config(config: EnvConfig) -> EnvConfig:
+    """The environment configuration a controller may see: its scenario without what says
+    how the world deceives it (the actuator faults, the current estimate's errors)."""
+    sc = config.scenario.with_overrides(
+        faults=ActuatorFaults(), current_knowledge=CurrentKnowledge()
+    )
+    return dataclasses.replace(config, scenario=sc)
 
 
 @dataclass

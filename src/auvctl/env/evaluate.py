@@ -22,6 +22,25 @@ import numpy as np
 from auvctl.env import layout as L
 from auvctl.kernels import TWO_PI, njit
 
+#: the layout this module's kernels are compiled with (a compile-time constant to numba)
+LAYOUT_KEY = L.fingerprint()
+
+
+@njit(cache=True)
+def compiled_layout_key():  # type: ignore[no-untyped-def]
+    """The :data:`LAYOUT_KEY` frozen into the compiled (possibly cached) kernels."""
+    return LAYOUT_KEY
+
+
+def check_compiled_layout() -> None:
+    """Refuse kernels compiled (and cached) with another layout than today's."""
+    if compiled_layout_key() != LAYOUT_KEY:
+        raise RuntimeError(
+            "the compiled environment kernels were built with another auvctl.env.layout; "
+            f"delete {__file__.rsplit('/', 1)[0]}/__pycache__/evaluate.* and run again"
+        )
+
+
 # ---------------------------------------------------------------------------- geometry
 
 

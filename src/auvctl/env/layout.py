@@ -6,15 +6,16 @@ and the tests import these names; none of them writes a code, an index or a scal
 own.  Scales reach the kernel at run time in the float parameter vector (``FP_SCALE_*``),
 so changing one here takes effect without recompiling.  Codes and slot indices are
 compile-time constants of the kernels: numba freezes them when it compiles and does not
-notice an edit of this file, so after changing one delete
-``src/auvctl/env/__pycache__/evaluate.*``
-(``tests/test_layout.py`` fails on a stale cache).  The observation table with units is in
-docs/environment.md.
+notice an edit of this file; :func:`fingerprint` lets the engine notice instead (it
+refuses to run a kernel compiled with other constants and says which cache to delete).
+The observation table with units is in docs/environment.md.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+import zlib
 
 # ----------------------------------------------------------------------------- outcomes
 #: the episode's outcome, by code (the index); ``running`` while it goes on
@@ -221,3 +222,11 @@ N_FP = len(FLOAT_PARAMETERS)
 INT_PARAMETERS = ("risk", "cti_continuous", "k_nearest", "risk_in_obs", "max_steps")
 IP_RISK, IP_CTI_CONT, IP_K_NEAR, IP_RISK_IN_OBS, IP_MAX_STEPS = range(len(INT_PARAMETERS))
 N_IP = len(INT_PARAMETERS)
+
+
+def fingerprint() -> int:
+    """A checksum of every integer constant above (codes, indices, sizes): the compiled
+    kernel returns the one it was built with, so a stale numba cache is caught."""
+    mod = sys.modules[__name__]
+    consts = sorted((k, v) for k, v in vars(mod).items() if k.isupper() and type(v) is int)
+    return zlib.crc32(repr(consts).encode())

@@ -84,9 +84,9 @@ class _Batch:
             "t": c.t.copy(),
             "episode_seed": c.episode_seed.copy(),
             "auv_state": c.sim.x.copy(),
-            "applied_input": c.sim.u.copy(),
+            "applied_input": c.actuators.reported(c.sim.u).copy(),
             "goal": c.goal.copy(),
-            "current": c.vc.copy(),
+            "current": c.vc_known.copy(),
             "current_valid": c.vc_valid.copy(),
             "obstacle_pos": ob.pos.copy(),
             "obstacle_vel": ob.vel.copy(),
@@ -96,6 +96,7 @@ class _Batch:
             "risk_max": c.risk_max.copy(),
             "cti_max": c.cti_max.copy(),
             "goal_distance": c.goal_dist.copy(),
+            "truth": {"current": c.vc.copy(), "applied_input": c.sim.u.copy()},
         }
 
 

@@ -67,7 +67,27 @@ class ActuatorChannel:
         self.active = faults.active
         if not self.active:
             return
-        self.STATE = ("thrust", "stuck_axis", "stuck_step", "stuck_angle", "queue", "head")
+        lag = faults.delay / dt
+        if abs(lag - round(lag)) > 1e-9:
+            raise ValueError(
+                f"faults: delay {faults.delay} s is not a whole number of {dt} s steps"
+            )
+        if faults.fin_rate_scale < 1 and not math.isfinite(fin_rate):
+            raise ValueError("faults: fin_rate_scale needs a model with a fin rate limit")
+        self.STATE = (
+            "thrust",
+            "stuck_axis",
+            "stuck_step",
+            "stuck_angle",
+            "queue",
+            "head",
+            "before_loss",
+        )
+        self.CONSTANTS = ("_config",)
+        self._config = np.array(
+            [faults.stuck_fin, *faults.stuck_onset, faults.fin_rate_scale, *faults.thrust_scale,
+             faults.delay, dt, fin_rate], dtype=float
+        )  # fmt: skip
         self.thrust = np.ones(n)
         self.stuck_axis = np.zeros(n, dtype=np.int64)  # 1 rudder, 2 stern plane, 0 none
         self.stuck_step = np.zeros(n, dtype=np.int64)
@@ -77,6 +97,7 @@ class ActuatorChannel:
         self.head = np.zeros(n, dtype=np.int64)
         self._rate = faults.fin_rate_scale * fin_rate * dt  # rad per step
         self._out = np.zeros((n, 3))
+        self.before_loss = np.zeros(n)  # the thrust the controller's command asks for (N)
 
     def reset(self, i: int, key: int, u0: np.ndarray) -> None:
         """Draw environment i's faults for a new episode; ``u0`` the initial input."""
@@ -92,6 +113,7 @@ class ActuatorChannel:
         self.stuck_angle[i] = math.nan  # taken at the onset
         self.queue[i] = u0
         self.head[i] = 0
+        self.before_loss[i] = u0[0]
 
     def apply(self, u_cmd: np.ndarray, u_applied: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """The commands the actuators receive at step ``steps`` (N,), given the controllers'
@@ -106,6 +128,7 @@ class ActuatorChannel:
             np.copyto(out, self.queue[idx, self.head])
         else:
             np.copyto(out, u_cmd)
+        np.copyto(self.before_loss, out[:, 0])
         out[:, 0] *= self.thrust
         if self._rate < math.inf and self.faults.fin_rate_scale < 1:
             lo, hi = u_applied[:, 1:] - self._rate, u_applied[:, 1:] + self._rate
@@ -117,3 +140,12 @@ class ActuatorChannel:
                     self.stuck_angle[i] = u_applied[i, a]
                 out[i, a] = self.stuck_angle[i]
         return out
+
+    def reported(self, u_applied: np.ndarray) -> np.ndarray:
+        """The inputs (N, 3) a controller is told were applied: the fins' measured angles,
+        and the thrust its own command asked for (a vehicle cannot measure thrust loss)."""
+        if not self.active:
+            return u_applied
+        rep = u_applied.copy()
+        rep[:, 0] = self.before_loss
+        return rep

@@ -73,6 +73,17 @@ class Scenario:
                 )
         if self.time_limit / self.dt > 10_000_000:
             raise ValueError(f"scenario {self.name}: time_limit / dt exceeds 10,000,000 steps")
+        if not (isinstance(self.k_max, int) and 0 <= self.obstacles.count[1] <= self.k_max):
+            raise ValueError(
+                f"scenario {self.name}: obstacles.count {self.obstacles.count} needs k_max "
+                f">= {self.obstacles.count[1]} obstacle slots (k_max is {self.k_max})"
+            )
+        lag = self.faults.delay / self.dt
+        if abs(lag - round(lag)) > 1e-9:
+            raise ValueError(
+                f"scenario {self.name}: faults.delay {self.faults.delay} s must be a whole "
+                f"number of {self.dt} s steps"
+            )
 
     def with_overrides(self, **kw: Any) -> Scenario:
         """A copy with fields replaced (``obstacles``, ``current_knowledge`` and ``faults``

@@ -40,9 +40,10 @@ class CurrentKnowledge:
             raise ValueError(
                 f"current knowledge {self.mode!r}: choose from {', '.join(KNOWLEDGE_MODES)}"
             )
-        sig = (*self.bias_sigma, *self.noise_sigma)
-        if len(sig) != 6 or not all(math.isfinite(s) and s >= 0 for s in sig):
-            raise ValueError("current knowledge: bias_sigma and noise_sigma need 3 values >= 0")
+        for name in ("bias_sigma", "noise_sigma"):
+            sig = getattr(self, name)
+            if len(sig) != 3 or not all(math.isfinite(s) and s >= 0 for s in sig):
+                raise ValueError(f"current knowledge: {name} needs 3 values >= 0 (m/s)")
         if not (math.isfinite(self.noise_tau) and self.noise_tau > 0):
             raise ValueError("current knowledge: noise_tau must be a positive number of seconds")
 
@@ -59,6 +60,10 @@ class CurrentEstimator:
         self.known = np.zeros((n, 3))
         if knowledge.mode == "estimate":
             self.STATE = ("known", "bias", "error", "key", "step_count")
+            self.CONSTANTS = ("_config",)
+            self._config = np.array(
+                [*knowledge.bias_sigma, *knowledge.noise_sigma, knowledge.noise_tau, dt]
+            )
             self.bias = np.zeros((n, 3))
             self.error = np.zeros((n, 3))
             self.key = np.zeros(n, dtype=np.uint64)
