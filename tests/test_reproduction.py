@@ -148,7 +148,7 @@ def test_held_out_condition_changes_the_worlds(tmp_path):
     assert meta["condition"] == "more-obstacles"
     assert meta["scenarios"]["static"]["obstacles"]["count"] == [10, 12]
     assert_user_error([*args, "--condition", "storm", "--out", str(tmp_path / "x")], tmp_path,
-                      match="unknown --condition")  # fmt: skip
+                      match="--condition: unknown condition storm")  # fmt: skip
 
 
 def test_a_metric_claim_takes_its_direction_from_the_test_statistic():
