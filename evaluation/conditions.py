@@ -72,6 +72,23 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
         "every command reaches the actuators 0.3 s late",
         {"faults": {"delay": 0.3}},
     ),
+    "pursuers": (
+        "half of the moving obstacles steer toward the vehicle (0.1 rad/s) once it is within 25 m",
+        {"obstacles": {"pursuit_fraction": 0.5}},
+    ),
+    "narrow-passage": (
+        "a gate of two static spheres (radius 5-7 m) across the path, 3 m apart at their "
+        "surfaces, besides the usual obstacles",
+        {"obstacles": {"gate_gap": 3.0}},
+    ),
+    "dense": (
+        "14-16 obstacles instead of 6-8",
+        {"obstacles": {"count": (14, 16)}},
+    ),
+    "hard": (
+        "the hard tier: 10-12 obstacles, half of the moving ones pursuers, and the gate",
+        {"obstacles": {"count": (10, 12), "pursuit_fraction": 0.5, "gate_gap": 3.0}},
+    ),
 }
 
 

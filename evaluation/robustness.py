@@ -78,6 +78,27 @@ SWEEPS: dict[str, Sweep] = {
             "a fin stuck at 5-30 s",
         ),
         Sweep(
+            "density",
+            "obstacles.count",
+            ((6, 8), (10, 12), (14, 16)),
+            ("6-8", "10-12", "14-16"),
+            "obstacles per episode",
+        ),
+        Sweep(
+            "pursuers",
+            "obstacles.pursuit_fraction",
+            (0.0, 0.25, 0.5, 1.0),
+            ("0", "0.25", "0.5", "1"),
+            "share of moving obstacles pursuing",
+        ),
+        Sweep(
+            "gate",
+            "obstacles.gate_gap",
+            (0.0, 6.0, 4.0, 2.5),
+            ("none", "6", "4", "2.5"),
+            "gate across the path: gap (m)",
+        ),
+        Sweep(
             "current-knowledge",
             "current_knowledge.mode",
             ("truth", "estimate", "none"),

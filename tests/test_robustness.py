@@ -30,7 +30,7 @@ def test_custom_sweeps_parse_and_check_their_values():
     assert parse_sweep("obstacles.count=4,8").levels == ((4, 4), (8, 8))
     for bad, why in (
         ("k_max=8.5", "whole number"),
-        ("obstacles.count=12", "needs k_max"),
+        ("obstacles.count=-1", "low <= high"),
         ("name=foo", "cannot sweep name"),
         ("box.x=1", "cannot sweep box"),
         ("faults.delay=0.25", "whole number of 0.1 s steps"),

@@ -90,8 +90,14 @@ def obstacles_step(
     lo,
     hi,
     dt,
+    pursue,
+    turn_rate,
+    pursuit_range,
+    target,
 ):  # type: ignore[no-untyped-def]
-    """Random-walk headings, move, reflect at the walls (in place)."""
+    """Random-walk headings, move, reflect at the walls (in place).  A pursuer
+    (``pursue[i, j]``) within ``pursuit_range[i, 0]`` m of ``target[i]`` (the vehicle, NED
+    m) turns toward it at ``turn_rate[i, 0]`` rad/s instead of walking at random."""
     n, k = radius.shape
     sq = math.sqrt(dt)
     for i in range(n):
@@ -103,6 +109,9 @@ def obstacles_step(
             if not active[i, j] or speed[i, j] <= 0.0:
                 vel[i, j, 0] = vel[i, j, 1] = vel[i, j, 2] = 0.0
                 continue
+            if pursue[i, j]:
+                _steer(heading, elev, pos, target, i, j, turn_rate[i, 0] * dt,
+                       pursuit_range[i, 0], elev_max[i, 0])  # fmt: skip
             _set_velocity(vel, speed, heading, elev, i, j)
             hit = False
             for a in range(3):
@@ -123,6 +132,22 @@ def obstacles_step(
                 heading[i, j] = (heading[i, j] + math.pi) % TWO_PI - math.pi
                 _set_velocity(vel, speed, heading, elev, i, j)
         step_count[i] += 1
+
+
+@njit(cache=True)
+def _steer(heading, elev, pos, target, i, j, max_turn, reach, elev_max):  # type: ignore[no-untyped-def]
+    """Turn obstacle j of environment i toward ``target[i]`` by at most ``max_turn`` rad
+    in heading and in elevation, if it is within ``reach`` m."""
+    dx = target[i, 0] - pos[i, j, 0]
+    dy = target[i, 1] - pos[i, j, 1]
+    dz = target[i, 2] - pos[i, j, 2]
+    hor = math.hypot(dx, dy)
+    if math.sqrt(hor * hor + dz * dz) > reach:
+        return
+    err = (math.atan2(dy, dx) - heading[i, j] + math.pi) % TWO_PI - math.pi
+    heading[i, j] += min(max(err, -max_turn), max_turn)
+    want = min(max(math.atan2(dz, hor), -elev_max), elev_max)
+    elev[i, j] += min(max(want - elev[i, j], -max_turn), max_turn)
 
 
 @njit(cache=True)

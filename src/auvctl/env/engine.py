@@ -135,7 +135,10 @@ class AUVAvoidCore:
         self.model = model or AUVModel()
         self.sim = Simulator(self.model, n=n, dt=sc.dt)
         self.current = make_current(sc.current, n, sc.box)
-        self.obstacles = ObstacleField(n, sc.k_max, sc.box)
+        self.obstacles = ObstacleField(n, sc.slots, sc.box)
+        self._pursuit = sc.obstacles.pursuit_fraction > 0
+        if self._pursuit:  # the pursuit state goes into snapshots too
+            self.obstacles.STATE = ObstacleField.STATE + ObstacleField.PURSUIT
         self.estimator = CurrentEstimator(sc.current_knowledge, n, sc.dt)
         rate = self.model.params["delta_rate_max"]
         self.actuators = ActuatorChannel(sc.faults, n, sc.dt, rate if rate > 0 else math.inf)
@@ -159,8 +162,8 @@ class AUVAvoidCore:
         self.risk_max = np.zeros(n)
         self.cti_max = np.zeros(n)
         self.goal_dist = np.zeros(n)
-        self.clearance = np.zeros((n, sc.k_max))
-        self.risk = np.zeros((n, sc.k_max))
+        self.clearance = np.zeros((n, sc.slots))
+        self.risk = np.zeros((n, sc.slots))
         self._obs = np.zeros((n, self.obs_dim))
         self._done = np.zeros((n, 2), dtype=bool)
         self._u = np.zeros((n, 3))
@@ -191,6 +194,9 @@ class AUVAvoidCore:
             oc.elev_sigma,
             oc.elev_max,
             ep.obstacle_key,
+            ep.obs_pursue,
+            oc.pursuit_turn_rate,
+            oc.pursuit_range,
         )
         self.current.reset(i, ep.current_rng, sc.box)
         self.estimator.reset(i, ep.sensing_key)
@@ -239,7 +245,7 @@ class AUVAvoidCore:
         _, status = self.sim.step(u, self.vc)
         self.current.advance(dt)
         self.estimator.advance()
-        self.obstacles.step(dt)
+        self.obstacles.step(dt, self.sim.x[:, :3] if self._pursuit else None)
         kernels.advance_clock(self.t, self.steps, dt)
         self._evaluate(status, True)
         return self.reward, self._done[:, 0], self._done[:, 1]

@@ -38,6 +38,8 @@ class ObstacleField:
         "key",
         "step_count",
     )
+    #: pursuit state, in a snapshot only where an episode can have pursuers
+    PURSUIT = ("pursue", "turn_rate", "pursuit_range")
     CONSTANTS = ("_lo", "_hi")
 
     def __init__(self, n: int, k_max: int, box: Box) -> None:
@@ -56,6 +58,10 @@ class ObstacleField:
         self.elev_max = np.zeros((n, 1))
         self.key = np.zeros(n, dtype=np.uint64)
         self.step_count = np.zeros(n, dtype=np.int64)
+        self.pursue = np.zeros((n, k_max), dtype=bool)  # steers toward the vehicle
+        self.turn_rate = np.zeros((n, 1))  # rad/s
+        self.pursuit_range = np.zeros((n, 1))  # m
+        self._target = np.zeros((n, 3))
 
     def set_env(
         self,
@@ -69,8 +75,13 @@ class ObstacleField:
         sigma_e: float,
         elev_max: float,
         key: int,
+        pursue: np.ndarray | None = None,
+        turn_rate: float = 0.0,
+        pursuit_range: float = 0.0,
     ) -> None:
-        """Install environment i's obstacles (arrays of length m <= k_max)."""
+        """Install environment i's obstacles (arrays of length m <= k_max); ``pursue``
+        marks the pursuers, which turn at ``turn_rate`` rad/s toward the vehicle once it
+        is within ``pursuit_range`` m."""
         m = len(radius)
         if m > self.k:
             raise ValueError(f"{m} obstacles exceed k_max = {self.k}")
@@ -91,6 +102,10 @@ class ObstacleField:
         self.sigma_h[i], self.sigma_e[i], self.elev_max[i] = sigma_h, sigma_e, elev_max
         self.key[i] = np.uint64(key)
         self.step_count[i] = 0
+        self.pursue[i] = False
+        if pursue is not None:
+            self.pursue[i, :m] = pursue
+        self.turn_rate[i], self.pursuit_range[i] = turn_rate, pursuit_range
         self._update_velocity()
 
     def _update_velocity(self) -> None:
@@ -100,10 +115,13 @@ class ObstacleField:
         self.vel[..., 1] = self.speed * ce * np.sin(self.heading)
         self.vel[..., 2] = self.speed * np.sin(self.elev)
 
-    def step(self, dt: float) -> None:
-        """Advance every obstacle by ``dt`` seconds (compiled kernel)."""
+    def step(self, dt: float, target: np.ndarray | None = None) -> None:
+        """Advance every obstacle by ``dt`` seconds (compiled kernel); pursuers steer
+        toward ``target`` (N, 3), the vehicles' positions (NED m)."""
         from auvctl.kernels import obstacles_step
 
+        if target is not None:
+            np.copyto(self._target, target)
         obstacles_step(
             self.pos,
             self.vel,
@@ -120,4 +138,8 @@ class ObstacleField:
             self._lo,
             self._hi,
             float(dt),
+            self.pursue,
+            self.turn_rate,
+            self.pursuit_range,
+            self._target,
         )

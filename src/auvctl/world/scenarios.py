@@ -35,6 +35,18 @@ class ObstacleConfig:
     path_offset_sigma: float = 3.0  # m, offset from the line (3-D, normal to it)
     path_span: tuple[float, float] = (0.2, 0.85)  # fraction of the line where they sit
     intercept_fraction: float = 0.0  # share of moving ones aimed to meet the AUV on its path
+    # --- the hard tier (docs/scenarios.md); all off by default
+    pursuit_fraction: float = 0.0  # share of moving ones that steer toward the vehicle
+    pursuit_turn_rate: float = 0.1  # rad/s, heading and elevation
+    pursuit_range: float = 25.0  # m: they pursue once the vehicle is this close
+    gate_gap: float = 0.0  # m: surface gap of a two-sphere gate across the path (0: none)
+    gate_radius: tuple[float, float] = (5.0, 7.0)  # m, each of the two spheres
+    gate_at: tuple[float, float] = (0.35, 0.65)  # fraction of the start-goal line
+
+    @property
+    def n_gate(self) -> int:
+        """Obstacle slots the gate takes (0 or 2)."""
+        return 2 if self.gate_gap > 0 else 0
 
 
 @dataclass(frozen=True)
@@ -59,7 +71,7 @@ class Scenario:
     nominal_speed: float = 1.5  # for aiming intercepting obstacles
     clearance_start_goal: float = 5.0  # min obstacle clearance from start and goal at t = 0
     current: CurrentSpec = field(default_factory=CurrentSpec)
-    k_max: int = 8  # obstacle slots per environment
+    k_max: int = 8  # obstacle slots per environment, at least (see ``slots``)
     # what controllers are told of the current (auvctl.world.sensing); the paper: the truth
     current_knowledge: CurrentKnowledge = field(default_factory=CurrentKnowledge)
     faults: ActuatorFaults = field(default_factory=ActuatorFaults)  # auvctl.world.faults
@@ -73,10 +85,11 @@ class Scenario:
                 )
         if self.time_limit / self.dt > 10_000_000:
             raise ValueError(f"scenario {self.name}: time_limit / dt exceeds 10,000,000 steps")
-        if not (isinstance(self.k_max, int) and 0 <= self.obstacles.count[1] <= self.k_max):
+        lo, hi = self.obstacles.count
+        if not (isinstance(self.k_max, int) and self.k_max >= 1 and 0 <= lo <= hi):
             raise ValueError(
-                f"scenario {self.name}: obstacles.count {self.obstacles.count} needs k_max "
-                f">= {self.obstacles.count[1]} obstacle slots (k_max is {self.k_max})"
+                f"scenario {self.name}: k_max must be a whole number >= 1 and obstacles.count "
+                f"a range 0 <= low <= high, got {self.k_max} and {self.obstacles.count}"
             )
         lag = self.faults.delay / self.dt
         if abs(lag - round(lag)) > 1e-9:
@@ -84,6 +97,12 @@ class Scenario:
                 f"scenario {self.name}: faults.delay {self.faults.delay} s must be a whole "
                 f"number of {self.dt} s steps"
             )
+
+    @property
+    def slots(self) -> int:
+        """Obstacle slots per environment: ``k_max``, or more where the obstacles and a
+        gate need them."""
+        return max(self.k_max, self.obstacles.count[1] + self.obstacles.n_gate)
 
     def with_overrides(self, **kw: Any) -> Scenario:
         """A copy with fields replaced (``obstacles``, ``current_knowledge`` and ``faults``
@@ -161,6 +180,7 @@ class Episode:
     obs_elev: np.ndarray  # (m,)
     obstacle_key: int
     current_rng: np.random.Generator
+    obs_pursue: np.ndarray | None = None  # (m,) bool: pursuers (None: none)
     sensing_key: int = 0  # seeds what the vehicle is told (auvctl.world.sensing)
     fault_key: int = 0  # seeds its actuator faults (auvctl.world.faults)
 
@@ -175,12 +195,45 @@ def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
     return norm(p - q) - r - auv_r
 
 
+def _gate(
+    oc: ObstacleConfig,
+    start: np.ndarray,
+    unit: np.ndarray,
+    plen: float,
+    box: Box,
+    g: np.random.Generator,
+) -> tuple[list[np.ndarray], list[float]]:
+    """The gate's two static spheres (centres NED m, radii m), ``gate_gap`` m apart at
+    their surfaces, the start-goal line through the middle of the gap, the pair's axis at
+    a random angle about the line (horizontal where a tilted one would leave the box)."""
+    if not oc.gate_gap > 0:
+        return [], []
+    f, r, ang = g.uniform(*oc.gate_at), g.uniform(*oc.gate_radius), g.uniform(0, math.pi)
+    centre = start + f * plen * unit
+    n1 = np.array([-unit[1], unit[0], 0.0])
+    n1 /= norm(n1)
+    n2 = np.cross(unit, n1)
+    for a in (ang, 0.0):
+        d = (math.cos(a) * n1 + math.sin(a) * n2) * (r + 0.5 * oc.gate_gap)
+        pair = [centre + d, centre - d]
+        if all(np.all(p >= box.lo + r) and np.all(p <= box.hi - r) for p in pair):
+            return pair, [r, r]
+    return [], []  # pragma: no cover - the box is far larger than a gate
+
+
+def _pursuers(oc: ObstacleConfig, speed: list[float], g: np.random.Generator) -> np.ndarray | None:
+    """Which moving obstacles pursue the vehicle (None where the scenario has none)."""
+    if not oc.pursuit_fraction > 0:
+        return None
+    return np.array([s > 0 and g.random() < oc.pursuit_fraction for s in speed], dtype=bool)
+
+
 def generate_episode(sc: Scenario, seed: int) -> Episode:
     """The world of episode ``seed`` of scenario ``sc`` (deterministic in both)."""
     ss = np.random.SeedSequence(int(seed))
-    # children 4 and 5 for sensing and faults: the first three are those spawn(3) gives,
-    # so adding them changed no world
-    g_geo, g_obs, g_cur, g_sense, g_fault = (np.random.default_rng(s) for s in ss.spawn(5))
+    # children 4-6 for sensing, faults and the hard tier: the first three are those
+    # spawn(3) gives, so adding them changed no world
+    g_geo, g_obs, g_cur, g_sense, g_fault, g_hard = (np.random.default_rng(s) for s in ss.spawn(6))
     box = sc.box
     # start and goal, about 80 m apart across the box centre
     for _ in range(1000):
@@ -214,7 +267,8 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
     path = goal - start
     plen = norm(path)
     unit = path / plen
-    pos, rad, spd, hdg, elv = [], [], [], [], []
+    pos, rad = _gate(oc, start, unit, plen, box, g_hard)
+    spd, hdg, elv = [0.0] * len(pos), [0.0] * len(pos), [0.0] * len(pos)
     for _ in range(m):
         r = g_obs.uniform(*oc.radius)
         s = g_obs.uniform(*oc.speed) if oc.speed[1] > 0 else 0.0
@@ -263,6 +317,7 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
         obs_elev=np.array(elv),
         obstacle_key=int(g_obs.integers(0, 2**63)),
         current_rng=g_cur,
+        obs_pursue=_pursuers(oc, spd, g_hard),
         sensing_key=int(g_sense.integers(0, 2**63)),
         fault_key=int(g_fault.integers(0, 2**63)),
     )
