@@ -72,6 +72,13 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
         "every command reaches the actuators 0.3 s late",
         {"faults": {"delay": 0.3}},
     ),
+    "model-mismatch": (
+        "the simulated vehicle's added mass, drag, lift, fin effectiveness, mass and "
+        "inertia each differ by up to 20 % from the nominal model (buoyancy and centre of "
+        "gravity by up to 20 % of their offsets), drawn per episode; controllers keep the "
+        "nominal model",
+        {"mismatch": {"level": 0.2}},
+    ),
     "pursuers": (
         "half of the moving obstacles steer toward the vehicle (0.1 rad/s) once it is within 25 m",
         {"obstacles": {"pursuit_fraction": 0.5}},

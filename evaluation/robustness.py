@@ -50,6 +50,13 @@ SWEEPS: dict[str, Sweep] = {
     s.name: s
     for s in (
         Sweep(
+            "mismatch",
+            "mismatch.level",
+            (0.0, 0.1, 0.2, 0.3),
+            ("0", "0.1", "0.2", "0.3"),
+            "plant parameters off by up to (share)",
+        ),
+        Sweep(
             "actuator-delay",
             "faults.delay",
             (0.0, 0.2, 0.4, 0.6),
@@ -110,7 +117,7 @@ SWEEPS: dict[str, Sweep] = {
 
 
 #: the scenario parts whose fields ``--sweep`` may vary (besides numeric scenario fields)
-SWEEPABLE_PARTS = ("faults", "current_knowledge", "obstacles")
+SWEEPABLE_PARTS = ("faults", "current_knowledge", "obstacles", "mismatch")
 _LABEL = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]*")
 
 

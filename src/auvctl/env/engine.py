@@ -20,6 +20,7 @@ from auvctl.env.config import EnvConfig
 from auvctl.env.evaluate import check_compiled_layout, env_evaluate
 from auvctl.env.layout import OUTCOMES, REWARD_TERMS, RUNNING, observation_size
 from auvctl.model import AUVModel, initial_state
+from auvctl.model.mismatch import draw_plant
 from auvctl.numerics import norm
 from auvctl.risk import RiskConfig
 from auvctl.sim import Simulator
@@ -133,7 +134,7 @@ class AUVAvoidCore:
         sc = config.scenario
         self.n = n
         self.model = model or AUVModel()
-        self.sim = Simulator(self.model, n=n, dt=sc.dt)
+        self.sim = Simulator(self.model, n=n, dt=sc.dt, plant=sc.mismatch.active)
         self.current = make_current(sc.current, n, sc.box)
         self.obstacles = ObstacleField(n, sc.slots, sc.box)
         self._pursuit = sc.obstacles.pursuit_fraction > 0
@@ -200,6 +201,9 @@ class AUVAvoidCore:
         )
         self.current.reset(i, ep.current_rng, sc.box)
         self.estimator.reset(i, ep.sensing_key)
+        if self.sim.plant is not None:  # this episode's perturbed plant
+            g = np.random.default_rng(ep.plant_key)
+            self.sim.plant[i] = draw_plant(self.model.params, sc.mismatch.level, g)
         self.actuators.reset(i, ep.fault_key, np.array([trim, 0.0, 0.0]))
         self.goal[i], self.start[i], self.los0[i] = ep.goal, ep.start, ep.los0
         self.t[i] = 0.0
@@ -316,6 +320,8 @@ class AUVAvoidCore:
             "sim.status": self.sim.status.copy(),
             "sim.t": np.array([self.sim.t]),
         }
+        if self.sim.plant is not None:
+            out["sim.plant"] = self.sim.plant.copy()
         for prefix, obj, state, constants in self._parts():
             for k in state + constants:
                 out[f"{prefix}.{k}"] = np.array(getattr(obj, k), copy=True)
@@ -326,6 +332,10 @@ class AUVAvoidCore:
         (ValueError) a snapshot with missing or unknown fields, a shape or dtype that
         differs, or configuration arrays that differ; nothing is changed then."""
         expected = {"sim.x", "sim.u", "sim.status", "sim.t"}
+        if self.sim.plant is not None:
+            expected.add("sim.plant")
+            if "sim.plant" in state and np.shape(state["sim.plant"]) != self.sim.plant.shape:
+                raise ValueError(f"snapshot field sim.plant: expected {self.sim.plant.shape}")
         for prefix, obj, fields, constants in self._parts():
             for k in fields + constants:
                 key = f"{prefix}.{k}"
@@ -352,6 +362,8 @@ class AUVAvoidCore:
         self.sim.status[:] = state["sim.status"]
         self.sim._any_failed = bool(np.any(self.sim.status))
         self.sim.t = float(np.asarray(state["sim.t"]).ravel()[0])
+        if self.sim.plant is not None:
+            self.sim.plant[:] = state["sim.plant"]
         for prefix, obj, fields, _ in self._parts():
             for k in fields:
                 np.copyto(getattr(obj, k), state[f"{prefix}.{k}"])

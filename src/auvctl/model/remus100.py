@@ -22,12 +22,16 @@ there is no second copy of the dynamics.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from auvctl.model import mismatch as mm
+from auvctl.model.mismatch import GROUP_OF
 from auvctl.model.parameters import Parameters, remus100_parameters
 
 STATE_NAMES: tuple[str, ...] = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -177,6 +181,24 @@ class AUVModel:
             ["x_next", "A_d", "B_d"],
         )
 
+    @functools.cached_property
+    def plant_sim_step(self) -> ca.Function:
+        """``(x, u_cmd, u_prev, w, dt) -> (x_next, u_applied)``: :attr:`sim_step` of a
+        perturbed plant, ``w = [v_c (3), plant vector]`` (:mod:`auvctl.model.mismatch`),
+        so the simulator's compiled driver serves it as it serves the nominal step."""
+        x, u = self.x_sym, self.u_sym
+        w = ca.SX.sym("w", NC + mm.N_PLANT)
+        u_prev, dt = ca.SX.sym("u_prev", NU), ca.SX.sym("dt")
+        u_app = self._actuate(u, u_prev, dt)
+        x_next = self._rk4(x, u_app, w[:NC], dt, w[NC:])
+        return ca.Function(
+            "auv_plant_step",
+            [x, u, u_prev, w, dt],
+            [x_next, u_app],
+            ["x", "u_cmd", "u_prev", "w", "dt"],
+            ["x_next", "u_applied"],
+        )
+
     # ------------------------------------------------------------------ limits
     @property
     def u_min(self) -> np.ndarray:
@@ -195,8 +217,15 @@ class AUVModel:
         return float(-self.params["X_uu"] * speed * abs(speed))
 
     # ------------------------------------------------------------- expressions
-    def _dynamics(self, x: ca.SX, u: ca.SX, vc: ca.SX) -> ca.SX:
+    def _dynamics(self, x: ca.SX, u: ca.SX, vc: ca.SX, plant: ca.SX | None = None) -> ca.SX:
+        """x_dot of the nominal model, or with ``plant`` of a perturbed plant (the plant
+        vector of :mod:`auvctl.model.mismatch`)."""
         P = self.params
+
+        def c(name: str) -> Any:  # a hydrodynamic coefficient, scaled in a perturbed plant
+            g = None if plant is None else GROUP_OF.get(name)
+            return P[name] if g is None else P[name] * plant[g]
+
         phi, theta, psi = x[3], x[4], x[5]
         nu = x[6:12]
         uu, vv, ww, p, q, r = (nu[i] for i in range(6))
@@ -213,6 +242,12 @@ class AUVModel:
         W, Bf = P["W"], P["B"]
         xb, yb, zb = P["x_B"], P["y_B"], P["z_B"]
         Ixx, Iyy, Izz = P["I_xx"], P["I_yy"], P["I_zz"]
+        if plant is not None:
+            km = plant[mm.K_MASS]
+            # inertia only: weight and buoyancy are trimmed on the real vehicle, and their
+            # difference is perturbed on its own (d_buoyancy)
+            m, Ixx, Iyy, Izz = m * km, Ixx * km, Iyy * km, Izz * km
+            Bf, zg = Bf + plant[mm.D_BUOYANCY], zg + plant[mm.D_ZG]
 
         # hydrostatics g(eta) moved to the right-hand side (Prestero eq. 3.x)
         hs = ca.vertcat(
@@ -225,40 +260,40 @@ class AUVModel:
         )
         # hydrodynamics on the relative velocity
         hyd = ca.vertcat(
-            P["X_uu"] * ur * ca.fabs(ur)
-            + P["X_wq"] * wr * q
-            + P["X_qq"] * q * q
-            + P["X_vr"] * vr * r
-            + P["X_rr"] * r * r,
-            P["Y_vv"] * vr * ca.fabs(vr)
-            + P["Y_rr"] * r * ca.fabs(r)
-            + P["Y_ur"] * ur * r
-            + P["Y_wp"] * wr * p
-            + P["Y_pq"] * p * q
-            + P["Y_uv"] * ur * vr
-            + P["Y_uudr"] * ur * ur * dr,
-            P["Z_ww"] * wr * ca.fabs(wr)
-            + P["Z_qq"] * q * ca.fabs(q)
-            + P["Z_uq"] * ur * q
-            + P["Z_vp"] * vr * p
-            + P["Z_rp"] * r * p
-            + P["Z_uw"] * ur * wr
-            + P["Z_uuds"] * ur * ur * ds,
-            P["K_pp"] * p * ca.fabs(p),
-            P["M_ww"] * wr * ca.fabs(wr)
-            + P["M_qq"] * q * ca.fabs(q)
-            + P["M_uq"] * ur * q
-            + P["M_vp"] * vr * p
-            + P["M_rp"] * r * p
-            + P["M_uw"] * ur * wr
-            + P["M_uuds"] * ur * ur * ds,
-            P["N_vv"] * vr * ca.fabs(vr)
-            + P["N_rr"] * r * ca.fabs(r)
-            + P["N_ur"] * ur * r
-            + P["N_wp"] * wr * p
-            + P["N_pq"] * p * q
-            + P["N_uv"] * ur * vr
-            + P["N_uudr"] * ur * ur * dr,
+            c("X_uu") * ur * ca.fabs(ur)
+            + c("X_wq") * wr * q
+            + c("X_qq") * q * q
+            + c("X_vr") * vr * r
+            + c("X_rr") * r * r,
+            c("Y_vv") * vr * ca.fabs(vr)
+            + c("Y_rr") * r * ca.fabs(r)
+            + c("Y_ur") * ur * r
+            + c("Y_wp") * wr * p
+            + c("Y_pq") * p * q
+            + c("Y_uv") * ur * vr
+            + c("Y_uudr") * ur * ur * dr,
+            c("Z_ww") * wr * ca.fabs(wr)
+            + c("Z_qq") * q * ca.fabs(q)
+            + c("Z_uq") * ur * q
+            + c("Z_vp") * vr * p
+            + c("Z_rp") * r * p
+            + c("Z_uw") * ur * wr
+            + c("Z_uuds") * ur * ur * ds,
+            c("K_pp") * p * ca.fabs(p),
+            c("M_ww") * wr * ca.fabs(wr)
+            + c("M_qq") * q * ca.fabs(q)
+            + c("M_uq") * ur * q
+            + c("M_vp") * vr * p
+            + c("M_rp") * r * p
+            + c("M_uw") * ur * wr
+            + c("M_uuds") * ur * ur * ds,
+            c("N_vv") * vr * ca.fabs(vr)
+            + c("N_rr") * r * ca.fabs(r)
+            + c("N_ur") * ur * r
+            + c("N_wp") * wr * p
+            + c("N_pq") * p * q
+            + c("N_uv") * ur * vr
+            + c("N_uudr") * ur * ur * dr,
         )
         # propulsion: thrust along x_b, roll torque proportional to thrust
         prop = ca.vertcat(thrust, 0, 0, P["K_prop"] * thrust / P["X_prop"], 0, 0)
@@ -275,21 +310,26 @@ class AUVModel:
         omega = ca.vertcat(p, q, r)
         nu_c_dot = -ca.cross(omega, nu_c)  # body-frame rate of a current constant in NED
         acc_c = ca.DM(M_A) @ ca.vertcat(nu_c_dot, 0, 0, 0)
+        if plant is not None:
+            acc_c = plant[mm.K_ADDED] * acc_c
         rhs = hs + hyd + prop + crb + acc_c
-        Minv = ca.DM(np.linalg.inv(M_RB + M_A))
+        if plant is None:
+            Minv = ca.DM(np.linalg.inv(M_RB + M_A))
+        else:
+            Minv = ca.reshape(plant[: mm.N_MINV], 6, 6).T  # row-major in the plant vector
         nu_dot = Minv @ rhs
 
         eta_dot = ca.vertcat(R @ nu[0:3], T @ nu[3:6])
         return ca.vertcat(eta_dot, nu_dot)
 
-    def _rk4(self, x: ca.SX, u: ca.SX, vc: ca.SX, dt: ca.SX) -> ca.SX:
+    def _rk4(self, x: ca.SX, u: ca.SX, vc: ca.SX, dt: ca.SX, plant: ca.SX | None = None) -> ca.SX:
         h = dt / self.n_substeps
         xk = x
         for _ in range(self.n_substeps):
-            k1 = self._dynamics(xk, u, vc)
-            k2 = self._dynamics(xk + h / 2 * k1, u, vc)
-            k3 = self._dynamics(xk + h / 2 * k2, u, vc)
-            k4 = self._dynamics(xk + h * k3, u, vc)
+            k1 = self._dynamics(xk, u, vc, plant)
+            k2 = self._dynamics(xk + h / 2 * k1, u, vc, plant)
+            k3 = self._dynamics(xk + h / 2 * k2, u, vc, plant)
+            k4 = self._dynamics(xk + h * k3, u, vc, plant)
             xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         return xk
 

@@ -291,25 +291,25 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
   enum { L = AUVCTL_LANES };
   const double* in[5];
   double* out[2];
-  double vcb[3 * L];
+  double vcb[@NVC@ * L];
   in[4] = &dt;
   if (vc_stride == 0)
-    for (int b = 0; b < L; ++b) memcpy(vcb + 3 * b, vc, 3 * sizeof(double));
+    for (int b = 0; b < L; ++b) memcpy(vcb + @NVC@ * b, vc, @NVC@ * sizeof(double));
   long long nfull = n / L * L;
   for (long long i = 0; i < nfull; i += L) {
     in[0] = x + 12 * i; in[1] = u + 3 * i; in[2] = uprev + 3 * i;
-    in[3] = vc_stride == 0 ? vcb : vc + 3 * i;
+    in[3] = vc_stride == 0 ? vcb : vc + @NVC@ * i;
     out[0] = xout + 12 * i; out[1] = uout + 3 * i;
     auvctl_kernel(in, out);
   }
   if (nfull < n) { /* tail: pad a block by repeating the last vehicle */
-    double xb[12 * L], ub[3 * L], upb[3 * L], vct[3 * L], xob[12 * L], uob[3 * L];
+    double xb[12 * L], ub[3 * L], upb[3 * L], vct[@NVC@ * L], xob[12 * L], uob[3 * L];
     for (int b = 0; b < L; ++b) {
       long long src = nfull + b < n ? nfull + b : n - 1;
       memcpy(xb + 12 * b, x + 12 * src, 12 * sizeof(double));
       memcpy(ub + 3 * b, u + 3 * src, 3 * sizeof(double));
       memcpy(upb + 3 * b, uprev + 3 * src, 3 * sizeof(double));
-      memcpy(vct + 3 * b, vc_stride == 0 ? vc : vc + 3 * src, 3 * sizeof(double));
+      memcpy(vct + @NVC@ * b, vc_stride == 0 ? vc : vc + @NVC@ * src, @NVC@ * sizeof(double));
     }
     in[0] = xb; in[1] = ub; in[2] = upb; in[3] = vct;
     out[0] = xob; out[1] = uob;
@@ -331,9 +331,12 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
 
 
 def generate_simd_source(fn: ca.Function) -> str:
-    """Block-SIMD C source of a 5-input, 2-output sim step plus the batch driver."""
-    kernel = blockgen.block_kernel(fn, "auvctl_kernel", [12, 3, 3, 3, 0, 12, 3])
-    driver = _SIMD_DRIVER.replace("@STATUS_C@", _STATUS_C)
+    """Block-SIMD C source of a 5-input, 2-output sim step plus the batch driver.  The
+    fourth input is the current (3) or, for a perturbed plant, the current and the plant
+    vector (``AUVModel.plant_sim_step``): its width is read from ``fn``."""
+    nvc = fn.size1_in(3)
+    kernel = blockgen.block_kernel(fn, "auvctl_kernel", [12, 3, 3, nvc, 0, 12, 3])
+    driver = _SIMD_DRIVER.replace("@STATUS_C@", _STATUS_C).replace("@NVC@", str(nvc))
     return _SIMD_PRELUDE.replace("@LANES@", str(blockgen.LANES)) + kernel + driver + _PACKED
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from auvctl.model.mismatch import plant_vector
 from auvctl.model.remus100 import NU, NX, AUVModel
 from auvctl.sim.codegen import (
     STATUS_ATTITUDE,
@@ -58,11 +59,18 @@ class BatchStepper:
     """
 
     def __init__(
-        self, model: AUVModel, backend: str = "auto", bounds: HealthBounds | None = None
+        self,
+        model: AUVModel,
+        backend: str = "auto",
+        bounds: HealthBounds | None = None,
+        plant: bool = False,
     ) -> None:
         if backend not in ("auto", "c", "casadi"):
             raise ValueError(f"backend must be auto, c or casadi, got {backend!r}")
         self.model = model
+        # the nominal step, or the perturbed plant's (its "current" carries the plant vector)
+        self.fn = model.plant_sim_step if plant else model.sim_step
+        self.nvc = self.fn.size1_in(3)
         self.bounds = bounds or HealthBounds()
         self._c = None
         self.codegen_variant: str | None = None
@@ -70,7 +78,7 @@ class BatchStepper:
             backend = "casadi"
         if backend in ("auto", "c"):
             try:
-                lib, self.codegen_variant = compile_library(model.sim_step)
+                lib, self.codegen_variant = compile_library(self.fn)
                 self._c, self._run = load_batch_function(lib)
             except (CompileError, OSError) as exc:
                 if backend == "c":
@@ -99,11 +107,11 @@ class BatchStepper:
         u_cmd = np.ascontiguousarray(u_cmd, dtype=np.float64).reshape(n, NU)
         u_prev = np.ascontiguousarray(u_prev, dtype=np.float64).reshape(n, NU)
         v_c = np.ascontiguousarray(v_c, dtype=np.float64)
-        if v_c.shape == (3,):
+        if v_c.shape == (self.nvc,):
             stride = 0
         else:
-            v_c = v_c.reshape(n, 3)
-            stride = 3
+            v_c = v_c.reshape(n, self.nvc)
+            stride = self.nvc
         if out is None:
             out = (np.empty((n, NX)), np.empty((n, NU)), np.empty(n, dtype=np.int32))
         xo, uo, st = out
@@ -132,9 +140,9 @@ class BatchStepper:
         n = x.shape[0]
         fn = self._maps.get(n)
         if fn is None:
-            fn = self.model.sim_step.map(n) if n > 1 else self.model.sim_step
+            fn = self.fn.map(n) if n > 1 else self.fn
             self._maps[n] = fn
-        vc = np.broadcast_to(v_c, (n, 3)) if stride == 0 else v_c
+        vc = np.broadcast_to(v_c, (n, self.nvc)) if stride == 0 else v_c
         xn, un = fn(x.T, u_cmd.T, u_prev.T, vc.T, dt)
         xo[:] = np.asarray(xn).T.reshape(n, NX)
         uo[:] = np.asarray(un).T.reshape(n, NU)
@@ -147,9 +155,8 @@ class BatchStepper:
             st[(speed > b.speed_max) | (rate > b.rate_max)] = STATUS_RUNAWAY
             st[(st == STATUS_OK) & (np.abs(xo[:, 4]) > b.theta_max)] = STATUS_ATTITUDE
         st[~finite] = STATUS_NONFINITE
-        bad_in = ~np.isfinite(u_cmd).all(axis=1) | ~np.isfinite(np.broadcast_to(v_c, (n, 3))).all(
-            axis=1
-        )
+        vc3 = np.broadcast_to(v_c, (n, self.nvc))[:, :3]
+        bad_in = ~np.isfinite(u_cmd).all(axis=1) | ~np.isfinite(vc3).all(axis=1)
         st[bad_in] = STATUS_BAD_INPUT
 
 
@@ -169,6 +176,7 @@ class Simulator:
         dt: float = 0.1,
         backend: str = "auto",
         bounds: HealthBounds | None = None,
+        plant: bool = False,
     ) -> None:
         if n < 1:
             raise ValueError("n must be >= 1")
@@ -176,11 +184,14 @@ class Simulator:
             raise ValueError("dt must be positive (s)")
         self.model = model or AUVModel()
         self.n, self.dt = n, float(dt)
-        self.stepper = BatchStepper(self.model, backend=backend, bounds=bounds)
+        self.stepper = BatchStepper(self.model, backend=backend, bounds=bounds, plant=plant)
         self._x = [np.zeros((n, NX)), np.zeros((n, NX))]
         self._u = [np.zeros((n, NU)), np.zeros((n, NU))]
         self._ucmd = np.zeros((n, NU))
-        self._vc = np.zeros((n, 3))
+        # the current (N, 3), and with a perturbed plant each vehicle's plant vector after it
+        self._vc = np.zeros((n, self.stepper.nvc))
+        if plant:
+            self._vc[:, 3:] = plant_vector(self.model.params, {})
         self._status = np.zeros(n, dtype=np.int32)
         self._scratch = np.zeros(n, dtype=np.int32)
         self._cur = 0
@@ -201,7 +212,7 @@ class Simulator:
                             _ptr(self._ucmd),
                             _ptr(self._u[cur]),
                             _ptr(self._vc),
-                            3,
+                            self.stepper.nvc,
                             self.dt,
                             _ptr(self._x[nxt]),
                             _ptr(self._u[nxt]),
@@ -213,6 +224,12 @@ class Simulator:
                     )
                 )
             self._fast = (self.stepper._run, structs)
+
+    @property
+    def plant(self) -> np.ndarray | None:
+        """Each vehicle's plant vector (N, P; :mod:`auvctl.model.mismatch`), or None for
+        the nominal model.  Write a row to give that vehicle another plant."""
+        return self._vc[:, 3:] if self.stepper.nvc > 3 else None
 
     @property
     def backend(self) -> str:
@@ -251,11 +268,12 @@ class Simulator:
         """Advance every vehicle by ``dt`` with commands u_cmd (N, 3) [N, rad, rad] and
         currents v_c (N, 3) or (3,) in NED (m/s).  Returns ``(x, status)``."""
         self._ucmd[:] = u_cmd
+        vc = self._vc if self.stepper.nvc == 3 else self._vc[:, :3]
         if v_c is not None:
-            self._vc[:] = v_c
+            vc[:] = v_c
             self._vc_zero = False
         elif not self._vc_zero:
-            self._vc[:] = 0.0
+            vc[:] = 0.0
             self._vc_zero = True
         cur, nxt = self._cur, 1 - self._cur
         if self._fast is not None:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from auvctl.model.mismatch import PlantMismatch
 from auvctl.numerics import dot, norm
 from auvctl.world.currents import CurrentSpec
 from auvctl.world.faults import ActuatorFaults
@@ -75,6 +76,9 @@ class Scenario:
     # what controllers are told of the current (auvctl.world.sensing); the paper: the truth
     current_knowledge: CurrentKnowledge = field(default_factory=CurrentKnowledge)
     faults: ActuatorFaults = field(default_factory=ActuatorFaults)  # auvctl.world.faults
+    # the plant's departure from the nominal model (auvctl.model.mismatch); controllers
+    # keep the nominal model
+    mismatch: PlantMismatch = field(default_factory=PlantMismatch)
 
     def __post_init__(self) -> None:
         for name in ("dt", "time_limit", "sensing_range", "auv_radius", "nominal_speed"):
@@ -105,13 +109,13 @@ class Scenario:
         return max(self.k_max, self.obstacles.count[1] + self.obstacles.n_gate)
 
     def with_overrides(self, **kw: Any) -> Scenario:
-        """A copy with fields replaced (``obstacles``, ``current_knowledge`` and ``faults``
-        may be given as a dict of fields)."""
+        """A copy with fields replaced (``obstacles``, ``current_knowledge``, ``faults`` and
+        ``mismatch`` may be given as a dict of fields)."""
         if isinstance(kw.get("obstacles"), dict):
             kw["obstacles"] = dataclasses.replace(self.obstacles, **kw["obstacles"])
         if isinstance(kw.get("current"), str):
             kw["current"] = CurrentSpec(kw["current"])
-        for name in ("current_knowledge", "faults"):
+        for name in ("current_knowledge", "faults", "mismatch"):
             if isinstance(kw.get(name), dict):
                 kw[name] = dataclasses.replace(getattr(self, name), **kw[name])
         return dataclasses.replace(self, **kw)
@@ -183,6 +187,7 @@ class Episode:
     obs_pursue: np.ndarray | None = None  # (m,) bool: pursuers (None: none)
     sensing_key: int = 0  # seeds what the vehicle is told (auvctl.world.sensing)
     fault_key: int = 0  # seeds its actuator faults (auvctl.world.faults)
+    plant_key: int = 0  # seeds its plant's mismatch (auvctl.model.mismatch)
 
     @property
     def los0(self) -> float:
@@ -231,9 +236,11 @@ def _pursuers(oc: ObstacleConfig, speed: list[float], g: np.random.Generator) ->
 def generate_episode(sc: Scenario, seed: int) -> Episode:
     """The world of episode ``seed`` of scenario ``sc`` (deterministic in both)."""
     ss = np.random.SeedSequence(int(seed))
-    # children 4-6 for sensing, faults and the hard tier: the first three are those
-    # spawn(3) gives, so adding them changed no world
-    g_geo, g_obs, g_cur, g_sense, g_fault, g_hard = (np.random.default_rng(s) for s in ss.spawn(6))
+    # children 4-7 for sensing, faults, the hard tier and the plant: the first three are
+    # those spawn(3) gives, so adding them changed no world
+    g_geo, g_obs, g_cur, g_sense, g_fault, g_hard, g_plant = (
+        np.random.default_rng(s) for s in ss.spawn(7)
+    )
     box = sc.box
     # start and goal, about 80 m apart across the box centre
     for _ in range(1000):
@@ -320,4 +327,5 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
         obs_pursue=_pursuers(oc, spd, g_hard),
         sensing_key=int(g_sense.integers(0, 2**63)),
         fault_key=int(g_fault.integers(0, 2**63)),
+        plant_key=int(g_plant.integers(0, 2**63)),
     )

@@ -1,0 +1,127 @@
+"""Model mismatch: a plant whose parameters differ from the nominal model's.
+
+The simulated vehicle of an episode may be a perturbed REMUS 100 while every model-based
+controller keeps the nominal model (:class:`auvctl.model.AUVModel` as it is).  The
+perturbed plant is the same symbolic dynamics with a **plant vector** as an extra input
+(:meth:`auvctl.model.AUVModel.plant_sim_step`): the inverse mass matrix and seven factors
+and offsets, drawn per episode by :func:`draw_plant` at a relative ``level``:
+
+* ``k_added``: every added-mass coefficient (``M_A`` and the added-mass Coriolis terms);
+* ``k_damp``: the quadratic drag coefficients; ``k_lift``: body lift and moment
+  (``Y_uv``, ``Z_uw``, ``M_uw``, ``N_uv``); ``k_fin``: fin effectiveness;
+* ``k_mass``: mass and inertia (not the weight: a vehicle is trimmed by weighing it; the
+  net buoyancy is perturbed on its own);
+* ``d_buoyancy``: buoyancy offset, a share of the net buoyancy ``B - W``;
+* ``d_zg``: centre-of-gravity offset below the centre of buoyancy, a share of ``z_G``.
+
+Each factor is ``1 + U(-level, level)``, each offset ``U(-level, level)`` times its
+reference.  The inverse mass matrix is computed here, by a fixed-order Gauss-Jordan
+elimination in Python floats (no LAPACK, whose kernels round differently on different
+CPUs).  Reasons for the groups and levels: docs/scenarios.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvctl.model.parameters import Parameters
+
+#: the plant vector after the row-major 6 x 6 inverse mass matrix
+PLANT_FACTORS = ("k_added", "k_damp", "k_lift", "k_fin", "k_mass", "d_buoyancy", "d_zg")
+N_MINV = 36
+N_PLANT = N_MINV + len(PLANT_FACTORS)
+(K_ADDED, K_DAMP, K_LIFT, K_FIN, K_MASS, D_BUOYANCY, D_ZG) = (
+    N_MINV + i for i in range(len(PLANT_FACTORS))
+)
+
+#: hydrodynamic coefficients scaled by each factor (the rest are not perturbed)
+GROUPS: dict[int, tuple[str, ...]] = {
+    K_ADDED: (
+        "X_wq",
+        "X_qq",
+        "X_vr",
+        "X_rr",
+        "Y_ur",
+        "Y_wp",
+        "Y_pq",
+        "Z_uq",
+        "Z_vp",
+        "Z_rp",
+        "M_uq",
+        "M_vp",
+        "M_rp",
+        "N_ur",
+        "N_wp",
+        "N_pq",
+    ),
+    K_DAMP: ("X_uu", "Y_vv", "Y_rr", "Z_ww", "Z_qq", "K_pp", "M_ww", "M_qq", "N_vv", "N_rr"),
+    K_LIFT: ("Y_uv", "Z_uw", "M_uw", "N_uv"),
+    K_FIN: ("Y_uudr", "Z_uuds", "M_uuds", "N_uudr"),
+}
+GROUP_OF = {name: k for k, names in GROUPS.items() for name in names}
+
+
+@dataclass(frozen=True)
+class PlantMismatch:
+    """How far an episode's plant departs from the nominal model (relative, 0 = none)."""
+
+    level: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.level) and 0.0 <= self.level <= 0.9):
+            raise ValueError("plant mismatch level must be between 0 and 0.9 (relative)")
+
+    @property
+    def active(self) -> bool:
+        return self.level > 0
+
+
+def inverse(a: list[list[float]]) -> list[list[float]]:
+    """Inverse of a small square matrix by Gauss-Jordan elimination with partial
+    pivoting, in a fixed order of exactly rounded float operations."""
+    n = len(a)
+    m = [list(map(float, row)) + [1.0 if i == j else 0.0 for j in range(n)]
+         for i, row in enumerate(a)]  # fmt: skip
+    for c in range(n):
+        p = max(range(c, n), key=lambda r: abs(m[r][c]))
+        if m[p][c] == 0.0:
+            raise ValueError("singular mass matrix")
+        m[c], m[p] = m[p], m[c]
+        piv = m[c][c]
+        m[c] = [v / piv for v in m[c]]
+        for r in range(n):
+            if r != c and m[r][c] != 0.0:
+                f = m[r][c]
+                m[r] = [v - f * w for v, w in zip(m[r], m[c], strict=True)]
+    return [row[n:] for row in m]
+
+
+def plant_vector(params: Parameters, factors: dict[int, float]) -> np.ndarray:
+    """The plant vector for the given factors and offsets (slot -> value; others nominal)."""
+    from auvctl.model.remus100 import mass_matrices
+
+    theta = np.zeros(N_PLANT)
+    theta[[K_ADDED, K_DAMP, K_LIFT, K_FIN, K_MASS]] = 1.0
+    for k, v in factors.items():
+        theta[k] = v
+    p = dict(params)
+    p["m"] *= theta[K_MASS]
+    for name in ("I_xx", "I_yy", "I_zz"):
+        p[name] *= theta[K_MASS]
+    p["z_G"] += theta[D_ZG]
+    m_rb, m_a = mass_matrices(p)  # type: ignore[arg-type]
+    m_total = (m_rb + theta[K_ADDED] * m_a).tolist()
+    theta[:N_MINV] = np.array(inverse(m_total)).ravel()
+    return theta
+
+
+def draw_plant(params: Parameters, level: float, rng: np.random.Generator) -> np.ndarray:
+    """An episode's plant vector at relative ``level`` (see the module docstring)."""
+    u = rng.uniform(-level, level, len(PLANT_FACTORS))
+    factors = {K_ADDED: 1 + u[0], K_DAMP: 1 + u[1], K_LIFT: 1 + u[2], K_FIN: 1 + u[3],
+               K_MASS: 1 + u[4], D_BUOYANCY: u[5] * (params["B"] - params["W"]),
+               D_ZG: u[6] * params["z_G"]}  # fmt: skip
+    return plant_vector(params, factors)
