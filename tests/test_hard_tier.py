@@ -81,3 +81,27 @@ def test_hard_conditions_combine_and_size_their_slots():
     core.reset_env(0, 3)
     core.refresh()
     assert int(core.obstacles.count[0]) >= 16
+
+
+def test_bad_hard_tier_settings_are_refused():
+    import pytest
+
+    base = get_scenario("static")
+    for bad, why in (
+        ({"gate_gap": -1.0}, "gate_gap"),
+        ({"gate_gap": float("nan")}, "finite"),
+        ({"pursuit_fraction": 5.0}, "pursuit_fraction"),
+        ({"pursuit_turn_rate": -1.0}, "pursuit_turn_rate"),
+        ({"gate_radius": (-3.0, -2.0)}, "gate_radius"),
+        ({"gate_at": (0.0, 0.5)}, "gate_at"),
+    ):
+        with pytest.raises(ValueError, match=why):
+            base.with_overrides(obstacles=bad)
+    from auvctl.world.geometry import Box
+
+    tight = base.with_overrides(
+        box=Box(z=(2.0, 14.0)), depth=(5.0, 11.0), max_depth_change=1.0,
+        obstacles={"gate_gap": 3.0, "gate_radius": (20.0, 20.0)},
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="no room for the gate"):
+        generate_episode(tight, 0)

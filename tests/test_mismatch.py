@@ -7,6 +7,7 @@ from auvctl.env import make_config
 from auvctl.env.engine import AUVAvoidCore
 from auvctl.model import AUVModel, initial_state
 from auvctl.model import mismatch as mm
+from auvctl.world.plant import PlantMismatch
 from auvctl.world.scenarios import get_scenario
 
 
@@ -77,4 +78,4 @@ def test_the_plant_survives_a_snapshot():
 
 def test_bad_levels_are_refused():
     with pytest.raises(ValueError, match=r"between 0 and 0\.9"):
-        mm.PlantMismatch(level=1.5)
+        PlantMismatch(level=1.5)

@@ -110,8 +110,9 @@ def test_controllers_get_a_config_without_faults_or_estimate_errors():
     from auvctl.env.episode import controller_config
 
     sc = get_scenario("static").with_overrides(
-        faults={"delay": 0.3}, current_knowledge={"mode": "estimate"}
+        faults={"delay": 0.3}, current_knowledge={"mode": "estimate"}, mismatch={"level": 0.2}
     )
     seen = controller_config(make_config(sc)).scenario
     assert not seen.faults.active and seen.current_knowledge.mode == "truth"
+    assert not seen.mismatch.active
     assert seen.obstacles == sc.obstacles and seen.dt == sc.dt

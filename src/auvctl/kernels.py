@@ -103,15 +103,17 @@ def obstacles_step(
     for i in range(n):
         st = step_count[i]
         for j in range(k):
-            heading[i, j] += sigma_h[i, 0] * sq * normal(key[i], st, j, 2 * k)
-            e = elev[i, j] + sigma_e[i, 0] * sq * normal(key[i], st, k + j, 2 * k)
-            elev[i, j] = min(max(e, -elev_max[i, 0]), elev_max[i, 0])
-            if not active[i, j] or speed[i, j] <= 0.0:
+            moving = active[i, j] and speed[i, j] > 0.0
+            if not (moving and pursue[i, j] and _near(pos, target, i, j, pursuit_range[i, 0])):
+                heading[i, j] += sigma_h[i, 0] * sq * normal(key[i], st, j, 2 * k)
+                e = elev[i, j] + sigma_e[i, 0] * sq * normal(key[i], st, k + j, 2 * k)
+                elev[i, j] = min(max(e, -elev_max[i, 0]), elev_max[i, 0])
+            else:  # a pursuer in reach turns toward the vehicle (counter-based noise: skipping
+                # a draw shifts no other)
+                _steer(heading, elev, pos, target, i, j, turn_rate[i, 0] * dt, elev_max[i, 0])
+            if not moving:
                 vel[i, j, 0] = vel[i, j, 1] = vel[i, j, 2] = 0.0
                 continue
-            if pursue[i, j]:
-                _steer(heading, elev, pos, target, i, j, turn_rate[i, 0] * dt,
-                       pursuit_range[i, 0], elev_max[i, 0])  # fmt: skip
             _set_velocity(vel, speed, heading, elev, i, j)
             hit = False
             for a in range(3):
@@ -135,18 +137,24 @@ def obstacles_step(
 
 
 @njit(cache=True)
-def _steer(heading, elev, pos, target, i, j, max_turn, reach, elev_max):  # type: ignore[no-untyped-def]
-    """Turn obstacle j of environment i toward ``target[i]`` by at most ``max_turn`` rad
-    in heading and in elevation, if it is within ``reach`` m."""
+def _near(pos, target, i, j, reach):  # type: ignore[no-untyped-def]
+    """Obstacle j of environment i is within ``reach`` m of ``target[i]``."""
     dx = target[i, 0] - pos[i, j, 0]
     dy = target[i, 1] - pos[i, j, 1]
     dz = target[i, 2] - pos[i, j, 2]
-    hor = math.hypot(dx, dy)
-    if math.sqrt(hor * hor + dz * dz) > reach:
-        return
+    return dx * dx + dy * dy + dz * dz <= reach * reach
+
+
+@njit(cache=True)
+def _steer(heading, elev, pos, target, i, j, max_turn, elev_max):  # type: ignore[no-untyped-def]
+    """Turn obstacle j of environment i toward ``target[i]`` by at most ``max_turn`` rad
+    in heading and in elevation (the elevation within +-``elev_max``)."""
+    dx = target[i, 0] - pos[i, j, 0]
+    dy = target[i, 1] - pos[i, j, 1]
+    dz = target[i, 2] - pos[i, j, 2]
     err = (math.atan2(dy, dx) - heading[i, j] + math.pi) % TWO_PI - math.pi
     heading[i, j] += min(max(err, -max_turn), max_turn)
-    want = min(max(math.atan2(dz, hor), -elev_max), elev_max)
+    want = min(max(math.atan2(dz, math.hypot(dx, dy)), -elev_max), elev_max)
     elev[i, j] += min(max(want - elev[i, j], -max_turn), max_turn)
 
 

@@ -136,10 +136,8 @@ class AUVAvoidCore:
         self.model = model or AUVModel()
         self.sim = Simulator(self.model, n=n, dt=sc.dt, plant=sc.mismatch.active)
         self.current = make_current(sc.current, n, sc.box)
-        self.obstacles = ObstacleField(n, sc.slots, sc.box)
         self._pursuit = sc.obstacles.pursuit_fraction > 0
-        if self._pursuit:  # the pursuit state goes into snapshots too
-            self.obstacles.STATE = ObstacleField.STATE + ObstacleField.PURSUIT
+        self.obstacles = ObstacleField(n, sc.slots, sc.box, pursuit=self._pursuit)
         self.estimator = CurrentEstimator(sc.current_knowledge, n, sc.dt)
         rate = self.model.params["delta_rate_max"]
         self.actuators = ActuatorChannel(sc.faults, n, sc.dt, rate if rate > 0 else math.inf)
@@ -334,8 +332,12 @@ class AUVAvoidCore:
         expected = {"sim.x", "sim.u", "sim.status", "sim.t"}
         if self.sim.plant is not None:
             expected.add("sim.plant")
-            if "sim.plant" in state and np.shape(state["sim.plant"]) != self.sim.plant.shape:
-                raise ValueError(f"snapshot field sim.plant: expected {self.sim.plant.shape}")
+            got = np.asarray(state.get("sim.plant", self.sim.plant))
+            if got.shape != self.sim.plant.shape or got.dtype != self.sim.plant.dtype:
+                raise ValueError(
+                    f"snapshot field sim.plant is {got.dtype} {got.shape}, "
+                    f"expected {self.sim.plant.dtype} {self.sim.plant.shape}"
+                )
         for prefix, obj, fields, constants in self._parts():
             for k in fields + constants:
                 key = f"{prefix}.{k}"

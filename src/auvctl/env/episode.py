@@ -17,6 +17,7 @@ import numpy as np
 
 from auvctl.env.config import EnvConfig
 from auvctl.world.faults import ActuatorFaults
+from auvctl.world.plant import PlantMismatch
 from auvctl.world.sensing import CurrentKnowledge
 
 #: ``act(observation, info) -> action``: a controller's decision function
@@ -30,9 +31,10 @@ def controller_view(info: dict[str, Any]) -> dict[str, Any]:
 
 def controller_config(config: EnvConfig) -> EnvConfig:
     """The environment configuration a controller may see: its scenario without what says
-    how the world deceives it (the actuator faults, the current estimate's errors)."""
+    how the world deceives it (the actuator faults, the current estimate's errors, the
+    plant's mismatch)."""
     sc = config.scenario.with_overrides(
-        faults=ActuatorFaults(), current_knowledge=CurrentKnowledge()
+        faults=ActuatorFaults(), current_knowledge=CurrentKnowledge(), mismatch=PlantMismatch()
     )
     return dataclasses.replace(config, scenario=sc)
 

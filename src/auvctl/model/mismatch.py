@@ -6,9 +6,12 @@ perturbed plant is the same symbolic dynamics with a **plant vector** as an extr
 (:meth:`auvctl.model.AUVModel.plant_sim_step`): the inverse mass matrix and seven factors
 and offsets, drawn per episode by :func:`draw_plant` at a relative ``level``:
 
-* ``k_added``: every added-mass coefficient (``M_A`` and the added-mass Coriolis terms);
-* ``k_damp``: the quadratic drag coefficients; ``k_lift``: body lift and moment
-  (``Y_uv``, ``Z_uw``, ``M_uw``, ``N_uv``); ``k_fin``: fin effectiveness;
+* ``k_added``: the added-mass matrix ``M_A`` and the coefficients made of added mass alone;
+* ``k_damp``: the quadratic drag coefficients;
+* ``k_lift``: the combined coefficients (``Y_uv``, ``Z_uw``, ``M_uw``, ``N_uv``, ``Y_ur``,
+  ``Z_uq``, ``M_uq``, ``N_ur``: body lift, Munk moment, fin lift and added-mass parts that
+  the parameter table sums), scaled as a whole; ``k_fin``: fin effectiveness (the control
+  derivatives);
 * ``k_mass``: mass and inertia (not the weight: a vehicle is trimmed by weighing it; the
   net buoyancy is perturbed on its own);
 * ``d_buoyancy``: buoyancy offset, a share of the net buoyancy ``B - W``;
@@ -21,9 +24,6 @@ CPUs).  Reasons for the groups and levels: docs/scenarios.md.
 """
 
 from __future__ import annotations
-
-import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,44 +39,28 @@ N_PLANT = N_MINV + len(PLANT_FACTORS)
 
 #: hydrodynamic coefficients scaled by each factor (the rest are not perturbed)
 GROUPS: dict[int, tuple[str, ...]] = {
+    # Prestero's coefficients made of added mass alone
     K_ADDED: (
         "X_wq",
         "X_qq",
         "X_vr",
         "X_rr",
-        "Y_ur",
         "Y_wp",
         "Y_pq",
-        "Z_uq",
         "Z_vp",
         "Z_rp",
-        "M_uq",
         "M_vp",
         "M_rp",
-        "N_ur",
         "N_wp",
         "N_pq",
     ),
     K_DAMP: ("X_uu", "Y_vv", "Y_rr", "Z_ww", "Z_qq", "K_pp", "M_ww", "M_qq", "N_vv", "N_rr"),
-    K_LIFT: ("Y_uv", "Z_uw", "M_uw", "N_uv"),
+    # combined coefficients (body lift, Munk moment, fin lift and added-mass parts summed
+    # in the parameter table), scaled as a whole
+    K_LIFT: ("Y_uv", "Z_uw", "M_uw", "N_uv", "Y_ur", "Z_uq", "M_uq", "N_ur"),
     K_FIN: ("Y_uudr", "Z_uuds", "M_uuds", "N_uudr"),
 }
 GROUP_OF = {name: k for k, names in GROUPS.items() for name in names}
-
-
-@dataclass(frozen=True)
-class PlantMismatch:
-    """How far an episode's plant departs from the nominal model (relative, 0 = none)."""
-
-    level: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.level) and 0.0 <= self.level <= 0.9):
-            raise ValueError("plant mismatch level must be between 0 and 0.9 (relative)")
-
-    @property
-    def active(self) -> bool:
-        return self.level > 0
 
 
 def inverse(a: list[list[float]]) -> list[list[float]]:

@@ -55,7 +55,9 @@ def _ptr(a: np.ndarray) -> int:
 class BatchStepper:
     """Stateless batched step: ``(x, u_cmd, u_prev, v_c, dt) -> (x_next, u_applied, status)``.
 
-    Arrays are C-contiguous float64: x (N, 12), u_cmd and u_prev (N, 3), v_c (N, 3) or (3,).
+    Arrays are C-contiguous float64: x (N, 12), u_cmd and u_prev (N, 3), v_c (N, W) or
+    (W,), W = 3 (the current) or, with ``plant=True``, 3 + the plant vector's length
+    (:mod:`auvctl.model.mismatch`).
     """
 
     def __init__(
@@ -107,6 +109,10 @@ class BatchStepper:
         u_cmd = np.ascontiguousarray(u_cmd, dtype=np.float64).reshape(n, NU)
         u_prev = np.ascontiguousarray(u_prev, dtype=np.float64).reshape(n, NU)
         v_c = np.ascontiguousarray(v_c, dtype=np.float64)
+        if v_c.shape not in ((self.nvc,), (n, self.nvc)):
+            raise ValueError(
+                f"v_c must have shape ({self.nvc},) or ({n}, {self.nvc}), got {v_c.shape}"
+            )
         if v_c.shape == (self.nvc,):
             stride = 0
         else:

@@ -42,7 +42,7 @@ class ObstacleField:
     PURSUIT = ("pursue", "turn_rate", "pursuit_range")
     CONSTANTS = ("_lo", "_hi")
 
-    def __init__(self, n: int, k_max: int, box: Box) -> None:
+    def __init__(self, n: int, k_max: int, box: Box, pursuit: bool = False) -> None:
         self.n, self.k, self.box = n, k_max, box
         self._lo, self._hi = box.lo, box.hi
         self.pos = np.full((n, k_max, 3), PARKED)
@@ -62,6 +62,9 @@ class ObstacleField:
         self.turn_rate = np.zeros((n, 1))  # rad/s
         self.pursuit_range = np.zeros((n, 1))  # m
         self._target = np.zeros((n, 3))
+        self.pursuit = pursuit
+        if pursuit:  # the pursuit state goes into snapshots too
+            self.STATE = ObstacleField.STATE + ObstacleField.PURSUIT
 
     def set_env(
         self,
@@ -84,7 +87,7 @@ class ObstacleField:
         is within ``pursuit_range`` m."""
         m = len(radius)
         if m > self.k:
-            raise ValueError(f"{m} obstacles exceed k_max = {self.k}")
+            raise ValueError(f"{m} obstacles exceed the {self.k} obstacle slots")
         self.pos[i] = PARKED
         self.vel[i] = 0.0
         self.radius[i] = 0.0
@@ -104,6 +107,8 @@ class ObstacleField:
         self.step_count[i] = 0
         self.pursue[i] = False
         if pursue is not None:
+            if pursue.any() and not self.pursuit:
+                raise ValueError("pursuers need an ObstacleField made with pursuit=True")
             self.pursue[i, :m] = pursue
         self.turn_rate[i], self.pursuit_range[i] = turn_rate, pursuit_range
         self._update_velocity()
@@ -122,6 +127,8 @@ class ObstacleField:
 
         if target is not None:
             np.copyto(self._target, target)
+        elif self.pursuit:
+            raise ValueError("obstacles with pursuers step toward a target: pass the vehicles")
         obstacles_step(
             self.pos,
             self.vel,

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from auvctl.model.mismatch import PlantMismatch
 from auvctl.numerics import dot, norm
 from auvctl.world.currents import CurrentSpec
 from auvctl.world.faults import ActuatorFaults
 from auvctl.world.geometry import Box
+from auvctl.world.plant import PlantMismatch
 from auvctl.world.sensing import CurrentKnowledge
 
 
@@ -43,6 +43,26 @@ class ObstacleConfig:
     gate_gap: float = 0.0  # m: surface gap of a two-sphere gate across the path (0: none)
     gate_radius: tuple[float, float] = (5.0, 7.0)  # m, each of the two spheres
     gate_at: tuple[float, float] = (0.35, 0.65)  # fraction of the start-goal line
+
+    def __post_init__(self) -> None:
+        def bad(what: str) -> None:
+            raise ValueError(f"obstacles: {what}")
+
+        finite = all(
+            math.isfinite(v)
+            for v in (self.pursuit_fraction, self.pursuit_turn_rate, self.pursuit_range,
+                      self.gate_gap, *self.gate_radius, *self.gate_at)
+        )  # fmt: skip
+        if not finite:
+            bad("pursuit and gate settings must be finite numbers")
+        if not 0 <= self.pursuit_fraction <= 1:
+            bad("pursuit_fraction must be between 0 and 1")
+        if self.pursuit_turn_rate < 0 or self.pursuit_range < 0:
+            bad("pursuit_turn_rate (rad/s) and pursuit_range (m) must be >= 0")
+        if self.gate_gap < 0 or not 0 < self.gate_radius[0] <= self.gate_radius[1]:
+            bad("gate_gap must be >= 0 m and gate_radius a range 0 < low <= high m")
+        if not 0 < self.gate_at[0] <= self.gate_at[1] < 1:
+            bad("gate_at must be a range of fractions 0 < low <= high < 1 of the path")
 
     @property
     def n_gate(self) -> int:
@@ -201,29 +221,37 @@ def _clearance(p: np.ndarray, r: float, q: np.ndarray, auv_r: float) -> float:
 
 
 def _gate(
-    oc: ObstacleConfig,
-    start: np.ndarray,
-    unit: np.ndarray,
-    plen: float,
-    box: Box,
-    g: np.random.Generator,
+    sc: Scenario, start: np.ndarray, goal: np.ndarray, g: np.random.Generator
 ) -> tuple[list[np.ndarray], list[float]]:
     """The gate's two static spheres (centres NED m, radii m), ``gate_gap`` m apart at
     their surfaces, the start-goal line through the middle of the gap, the pair's axis at
-    a random angle about the line (horizontal where a tilted one would leave the box)."""
+    a random angle about the line (horizontal where a tilted one would leave the box), as
+    far from start and goal as every obstacle (ValueError where no gate fits)."""
+    oc, box = sc.obstacles, sc.box
     if not oc.gate_gap > 0:
         return [], []
+    path = goal - start
+    unit = path / norm(path)
     f, r, ang = g.uniform(*oc.gate_at), g.uniform(*oc.gate_radius), g.uniform(0, math.pi)
-    centre = start + f * plen * unit
+    centre = start + f * path
     n1 = np.array([-unit[1], unit[0], 0.0])
     n1 /= norm(n1)
     n2 = np.cross(unit, n1)
     for a in (ang, 0.0):
         d = (math.cos(a) * n1 + math.sin(a) * n2) * (r + 0.5 * oc.gate_gap)
         pair = [centre + d, centre - d]
-        if all(np.all(p >= box.lo + r) and np.all(p <= box.hi - r) for p in pair):
+        inside = all(np.all(p >= box.lo + r) and np.all(p <= box.hi - r) for p in pair)
+        clear = all(
+            _clearance(p, r, q, sc.auv_radius) >= sc.clearance_start_goal
+            for p in pair
+            for q in (start, goal)
+        )
+        if inside and clear:
             return pair, [r, r]
-    return [], []  # pragma: no cover - the box is far larger than a gate
+    raise ValueError(
+        f"scenario {sc.name}: no room for the gate (radius {r:.1f} m) in the box; "
+        "use a larger box, smaller gate_radius or gate_at nearer the middle"
+    )
 
 
 def _pursuers(oc: ObstacleConfig, speed: list[float], g: np.random.Generator) -> np.ndarray | None:
@@ -274,7 +302,7 @@ def generate_episode(sc: Scenario, seed: int) -> Episode:
     path = goal - start
     plen = norm(path)
     unit = path / plen
-    pos, rad = _gate(oc, start, unit, plen, box, g_hard)
+    pos, rad = _gate(sc, start, goal, g_hard)
     spd, hdg, elv = [0.0] * len(pos), [0.0] * len(pos), [0.0] * len(pos)
     for _ in range(m):
         r = g_obs.uniform(*oc.radius)
