@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from auvctl.world.scenarios import Scenario, get_scenario
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -53,6 +55,9 @@ class TrainConfig:
     caps_temporal: float = 0.0
     caps_spatial: float = 0.0
     caps_sigma: float = 0.05  # in normalised-observation units
+    # domain randomisation: scenario overrides of the training episodes only (never of the
+    # train-eval or compare episodes), e.g. {"mismatch": {"level": 0.2}} (docs/training.md)
+    randomise: dict[str, Any] = field(default_factory=dict)
     # --- HDAO (unused when hierarchical is False)
     hierarchical: bool = False
     macro_steps: int = 10  # T: high-level period in low-level steps
@@ -68,6 +73,10 @@ class TrainConfig:
     high_critic_hidden: tuple[int, ...] = (256, 256, 128)
     lr_high_actor: float = 1e-4
     lr_high_critic: float = 2.5e-4
+
+    def __post_init__(self) -> None:
+        for name in self.scenarios:  # a bad randomisation fails here, in one line
+            training_scenario(self, name)
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -96,6 +105,20 @@ class TrainConfig:
     @property
     def steps_per_env(self) -> int:
         return -(-self.rollout // self.n_envs)
+
+
+def training_scenario(cfg: TrainConfig, name: str) -> Scenario:
+    """Scenario ``name`` as the training episodes see it: with ``cfg.randomise``."""
+    return get_scenario(name).with_overrides(**_tuples(cfg.randomise))
+
+
+def _tuples(obj: Any) -> Any:
+    """JSON's lists as the tuples the scenario settings are."""
+    if isinstance(obj, dict):
+        return {k: _tuples(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return tuple(_tuples(v) for v in obj)
+    return obj
 
 
 #: settings every method shares; where they depart from the paper's Tables 1-2 (learning

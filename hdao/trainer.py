@@ -30,7 +30,7 @@ from auvctl.env.config import make_config
 from auvctl.env.engine import AUVAvoidCore
 from auvctl.env.layout import COLLISION, REWARD_TERMS, SUCCESS
 from auvctl.hdao.agent import CONTEXT_DIM, HDAOAgent
-from auvctl.hdao.config import TrainConfig
+from auvctl.hdao.config import TrainConfig, training_scenario
 from auvctl.hdao.hierarchy import HierState, low_level_reward, right_mode
 from auvctl.hdao.networks import GaussianActor, HighLevelActor
 from auvctl.model import AUVModel
@@ -92,8 +92,12 @@ class PPOTrainer(TrainerBase):
         super().__init__(cfg, out, log)
         torch.manual_seed(cfg.seed)
         model = AUVModel()  # one symbolic model (and compiled step) for every batch
-        self.cores = [
-            AUVAvoidCore(make_config(sc, **cfg.env), n=cfg.envs_per_scenario, model=model)
+        self.cores = [  # training episodes: with the domain randomisation, if any
+            AUVAvoidCore(
+                make_config(training_scenario(cfg, sc), **cfg.env),
+                n=cfg.envs_per_scenario,
+                model=model,
+            )
             for sc in cfg.scenarios
         ]
         # evaluation batches are built once and replay the same train-eval seeds each time

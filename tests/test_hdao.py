@@ -224,3 +224,21 @@ def test_a_short_hierarchical_training_improves_on_an_easy_task(tmp_path):
     tr.train()
     after = tr.evaluate()[0]["mean_return"]
     assert after > before + 5.0, (before, after)
+
+
+def test_domain_randomisation_changes_the_training_episodes_only(tmp_path):
+    cfg = _small_hdao(
+        randomise={"mismatch": {"level": 0.2}, "faults": {"thrust_scale": [0.6, 1.0]}}
+    )
+    tr = Trainer(cfg, tmp_path / "dr", log=lambda m: None)
+    sc = tr.cores[0].config.scenario
+    assert sc.mismatch.level == 0.2 and sc.faults.thrust_scale == (0.6, 1.0)
+    assert tr.cores[0].sim.plant is not None
+    ev = tr.eval_cores[0].config.scenario  # train-eval episodes stay nominal
+    assert not ev.mismatch.active and not ev.faults.active
+    tr.train()
+    assert (tmp_path / "dr" / "policy.json").exists()
+    with pytest.raises(ValueError, match=r"between 0 and 0\.9"):
+        _small_hdao(randomise={"mismatch": {"level": 3.0}})
+    with pytest.raises(TypeError):
+        _small_hdao(randomise={"weather": "stormy"})
