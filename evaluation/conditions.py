@@ -79,6 +79,12 @@ CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
         "nominal model",
         {"mismatch": {"level": 0.2}},
     ),
+    "sonar": (
+        "controllers see the obstacles through a forward-looking sonar (120 x 30 deg, 40 m, "
+        "2 Hz, 90 % detection, noisy range and bearing, false contacts) and a Kalman "
+        "tracker, instead of the truth",
+        {"sonar": {"mode": "sonar"}},
+    ),
     "pursuers": (
         "half of the moving obstacles steer toward the vehicle (0.1 rad/s) once it is within 25 m",
         {"obstacles": {"pursuit_fraction": 0.5}},

@@ -59,8 +59,8 @@ class Recorder:
         self.x[k] = info["auv_state"]
         self.u[k] = info["truth"]["applied_input"]  # what the actuators really did
         self.vc[k] = info["truth"]["current"]  # the water the vehicle really moves in
-        self.min_clear[k] = info["min_clearance"]
-        self.cti[k] = info["cti_max"]
+        self.min_clear[k] = info["truth"]["min_clearance"]  # the real obstacles
+        self.cti[k] = info["truth"]["cti_max"]
         self.t[k] = info["t"]
         self.k = k + 1
 

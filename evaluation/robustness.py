@@ -106,6 +106,13 @@ SWEEPS: dict[str, Sweep] = {
             "gate across the path: gap (m)",
         ),
         Sweep(
+            "sensing",
+            "sonar.mode",
+            ("perfect", "sonar"),
+            ("perfect", "sonar"),
+            "obstacles seen",
+        ),
+        Sweep(
             "current-knowledge",
             "current_knowledge.mode",
             ("truth", "estimate", "none"),
@@ -117,7 +124,7 @@ SWEEPS: dict[str, Sweep] = {
 
 
 #: the scenario parts whose fields ``--sweep`` may vary (besides numeric scenario fields)
-SWEEPABLE_PARTS = ("faults", "current_knowledge", "obstacles", "mismatch")
+SWEEPABLE_PARTS = ("faults", "current_knowledge", "obstacles", "mismatch", "sonar")
 _LABEL = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]*")
 
 

@@ -205,7 +205,12 @@ def test_metrics_on_a_hand_built_trajectory():
                 "auv_state": np.r_[k * 1.0, 0, 10, 0, 0, 0, 1.0, 0, 0, 0, 0, 0],
                 "applied_input": np.array([9.0, 0.0, 0.0]),  # what the controller is told
                 "current": np.ones(3),
-                "truth": {"applied_input": np.array([4.0, d, 0.0]), "current": np.zeros(3)},
+                "truth": {
+                    "applied_input": np.array([4.0, d, 0.0]),
+                    "current": np.zeros(3),
+                    "min_clearance": 5.0 - k,
+                    "cti_max": 0.1 * k,
+                },
                 "min_clearance": 5.0 - k,
                 "cti_max": 0.1 * k,
                 "t": 0.1 * k,

@@ -29,6 +29,7 @@ from auvctl.world.faults import ActuatorChannel
 from auvctl.world.obstacles import ObstacleField
 from auvctl.world.scenarios import Episode, generate_episode
 from auvctl.world.sensing import CurrentEstimator
+from auvctl.world.sonar import Perception
 
 #: the arrays of the batch's state a snapshot holds, per part, listed explicitly; the
 #: simulator's are ``sim.x``, ``sim.u``, ``sim.status`` and ``sim.t``
@@ -139,6 +140,7 @@ class AUVAvoidCore:
         self._pursuit = sc.obstacles.pursuit_fraction > 0
         self.obstacles = ObstacleField(n, sc.slots, sc.box, pursuit=self._pursuit)
         self.estimator = CurrentEstimator(sc.current_knowledge, n, sc.dt)
+        self.perception = Perception(sc.sonar, n, sc.slots, sc.dt)
         rate = self.model.params["delta_rate_max"]
         self.actuators = ActuatorChannel(sc.faults, n, sc.dt, rate if rate > 0 else math.inf)
         self.max_steps = round(sc.time_limit / sc.dt)
@@ -167,6 +169,16 @@ class AUVAvoidCore:
         self._done = np.zeros((n, 2), dtype=bool)
         self._u = np.zeros((n, 3))
         self._fp, self._ip = kernel_parameters(config, self.max_steps)
+        if self.perception.active:  # scratch of the perceived pass
+            t = self.perception.tracks.shape[1]
+            self._obs_truth = np.zeros((n, self.obs_dim))
+            self._scratch = {
+                "prev": np.zeros(n), "reward": np.zeros(n), "terms": np.zeros((n, 5)),
+                "outcome": np.zeros(n, dtype=np.int64), "min_clear": np.zeros(n),
+                "risk_max": np.zeros(n), "cti_max": np.zeros(n), "goal": np.zeros(n),
+                "clear": np.zeros((n, t)), "risk": np.zeros((n, t)),
+                "done": np.zeros((n, 2), dtype=bool),
+            }  # fmt: skip
         check_compiled_layout()
 
     # ------------------------------------------------------------------ reset
@@ -199,6 +211,7 @@ class AUVAvoidCore:
         )
         self.current.reset(i, ep.current_rng, sc.box)
         self.estimator.reset(i, ep.sensing_key)
+        self.perception.reset(i, ep.sensing_key)
         if self.sim.plant is not None:  # this episode's perturbed plant
             g = np.random.default_rng(ep.plant_key)
             self.sim.plant[i] = draw_plant(self.model.params, sc.mismatch.level, g)
@@ -258,6 +271,11 @@ class AUVAvoidCore:
         np.copyto(self.vc_valid, ok)
         self.vc_known = self.estimator.tell(self.vc)
         ob = self.obstacles
+        if self.perception.active:  # the observation from the tracks, the rest from the truth
+            self._perceive(status, stepped)
+            obs = self._obs_truth
+        else:
+            obs = self._obs
         env_evaluate(
             self.sim.x,
             self.vc_known,
@@ -268,7 +286,7 @@ class AUVAvoidCore:
             self._fp,
             self._ip,
             (
-                self._obs,
+                obs,
                 self.reward,
                 self._terms,
                 self.outcome,
@@ -282,6 +300,26 @@ class AUVAvoidCore:
             ),
             stepped,
         )
+
+    def _perceive(self, status: np.ndarray, stepped: bool) -> None:
+        """Sonar and tracker, then the observation from the perceived obstacles (into
+        ``_obs``; the perceived pass's other outputs are scratch)."""
+        pc, sc = self.perception, self._scratch
+        pc.sense(self.sim.x, self.obstacles, self.steps, stepped)
+        np.copyto(sc["prev"], self.prev_dist)
+        env_evaluate(
+            self.sim.x,
+            self.vc_known,
+            self.vc_valid,
+            status,
+            (pc.pos, pc.vel, pc.radius, pc.seen),
+            (self.goal, self.los0, sc["prev"], self.steps),
+            self._fp,
+            self._ip,
+            (self._obs, sc["reward"], sc["terms"], sc["outcome"], sc["min_clear"],
+             sc["risk_max"], sc["cti_max"], sc["goal"], sc["clear"], sc["risk"], sc["done"]),
+            stepped,
+        )  # fmt: skip
 
     def refresh(self) -> None:
         """Recompute observations, geometry and outcome without stepping (after resets)."""
@@ -306,6 +344,7 @@ class AUVAvoidCore:
             ("current", cur, cur.STATE, cur.CONSTANTS),
             ("estimator", self.estimator, self.estimator.STATE, self.estimator.CONSTANTS),
             ("actuators", self.actuators, self.actuators.STATE, self.actuators.CONSTANTS),
+            ("perception", self.perception, self.perception.STATE, self.perception.CONSTANTS),
         )
 
     def snapshot(self) -> dict[str, np.ndarray]:
@@ -373,29 +412,46 @@ class AUVAvoidCore:
     # ------------------------------------------------------------------ info
     def world_state(self, i: int) -> dict[str, Any]:
         """Structured world state of slot i (plain numpy arrays; NED m, m/s, rad)."""
-        ob = self.obstacles
+        ob, pc = self.obstacles, self.perception
         m = int(ob.count[i])
+        truth_obstacles = {
+            "pos": ob.pos[i, :m].copy(),
+            "vel": ob.vel[i, :m].copy(),
+            "radius": ob.radius[i, :m].copy(),
+        }
+        if pc.active:  # what the vehicle perceives: its confirmed sonar tracks
+            seen = pc.seen[i]
+            told = {"pos": pc.pos[i][seen].copy(), "vel": pc.vel[i][seen].copy(),
+                    "radius": pc.radius[i][seen].copy()}  # fmt: skip
+        else:
+            told = truth_obstacles
         return {
             "t": float(self.t[i]),
             "auv_state": self.sim.x[i].copy(),
             "applied_input": self.actuators.reported(self.sim.u)[i].copy(),
             "goal": self.goal[i].copy(),
             "start": self.start[i].copy(),
-            "obstacles": {
-                "pos": ob.pos[i, :m].copy(),
-                "vel": ob.vel[i, :m].copy(),
-                "radius": ob.radius[i, :m].copy(),
-            },
+            "obstacles": told,
             "current": self.vc_known[i].copy(),  # what the vehicle is told
             "current_valid": bool(self.vc_valid[i]),
-            "min_clearance": float(self.min_clearance[i]),
-            "risk_max": float(self.risk_max[i]),
-            "cti_max": float(self.cti_max[i]),
+            # what the vehicle can tell: from its tracks under sonar, else the truth
+            "min_clearance": float(self._told("min_clear", self.min_clearance)[i]),
+            "risk_max": float(self._told("risk_max", self.risk_max)[i]),
+            "cti_max": float(self._told("cti_max", self.cti_max)[i]),
             "goal_distance": float(self.goal_dist[i]),
             "episode_seed": int(self.episode_seed[i]),
             # for the metrics only: the harness never passes it to a controller
-            "truth": {"current": self.vc[i].copy(), "applied_input": self.sim.u[i].copy()},
+            "truth": {
+                "current": self.vc[i].copy(),
+                "applied_input": self.sim.u[i].copy(),
+                "obstacles": truth_obstacles,
+                "min_clearance": float(self.min_clearance[i]),
+                "cti_max": float(self.cti_max[i]),
+            },
         }
+
+    def _told(self, name: str, truth: np.ndarray) -> np.ndarray:
+        return self._scratch[name] if self.perception.active else truth
 
     def info(self, i: int) -> dict[str, Any]:
         """The single-env ``info`` dict of slot i: outcome, reward terms, world state."""

@@ -77,7 +77,10 @@ class _Batch:
         return self.core.observe(), reward, term, trunc, final_obs, final_info
 
     def infos(self) -> dict[str, Any]:
-        c, ob = self.core, self.core.obstacles
+        c, ob, pc = self.core, self.core.obstacles, self.core.perception
+        # the obstacles the vehicles perceive (sonar tracks, or the truth)
+        seen = (pc.pos, pc.vel, pc.radius, pc.seen) if pc.active else (
+            ob.pos, ob.vel, ob.radius, ob.active)  # fmt: skip
         return {
             "outcome": _OUTCOME_NAMES[c.outcome],
             "reward_terms": {k: c._terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)},
@@ -88,15 +91,24 @@ class _Batch:
             "goal": c.goal.copy(),
             "current": c.vc_known.copy(),
             "current_valid": c.vc_valid.copy(),
-            "obstacle_pos": ob.pos.copy(),
-            "obstacle_vel": ob.vel.copy(),
-            "obstacle_radius": ob.radius.copy(),
-            "obstacle_active": ob.active.copy(),
-            "min_clearance": c.min_clearance.copy(),
-            "risk_max": c.risk_max.copy(),
-            "cti_max": c.cti_max.copy(),
+            "obstacle_pos": seen[0].copy(),
+            "obstacle_vel": seen[1].copy(),
+            "obstacle_radius": seen[2].copy(),
+            "obstacle_active": seen[3].copy(),
+            "min_clearance": c._told("min_clear", c.min_clearance).copy(),
+            "risk_max": c._told("risk_max", c.risk_max).copy(),
+            "cti_max": c._told("cti_max", c.cti_max).copy(),
             "goal_distance": c.goal_dist.copy(),
-            "truth": {"current": c.vc.copy(), "applied_input": c.sim.u.copy()},
+            "truth": {
+                "current": c.vc.copy(),
+                "applied_input": c.sim.u.copy(),
+                "obstacle_pos": ob.pos.copy(),
+                "obstacle_vel": ob.vel.copy(),
+                "obstacle_radius": ob.radius.copy(),
+                "obstacle_active": ob.active.copy(),
+                "min_clearance": c.min_clearance.copy(),
+                "cti_max": c.cti_max.copy(),
+            },
         }
 
 

@@ -20,6 +20,7 @@ from auvctl.world.faults import ActuatorFaults
 from auvctl.world.geometry import Box
 from auvctl.world.plant import PlantMismatch
 from auvctl.world.sensing import CurrentKnowledge
+from auvctl.world.sonar import SonarConfig
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,8 @@ class Scenario:
     # the plant's departure from the nominal model (auvctl.model.mismatch); controllers
     # keep the nominal model
     mismatch: PlantMismatch = field(default_factory=PlantMismatch)
+    # what the vehicle perceives of the obstacles (auvctl.world.sonar); the paper: the truth
+    sonar: SonarConfig = field(default_factory=SonarConfig)
 
     def __post_init__(self) -> None:
         for name in ("dt", "time_limit", "sensing_range", "auv_radius", "nominal_speed"):
@@ -135,7 +138,7 @@ class Scenario:
             kw["obstacles"] = dataclasses.replace(self.obstacles, **kw["obstacles"])
         if isinstance(kw.get("current"), str):
             kw["current"] = CurrentSpec(kw["current"])
-        for name in ("current_knowledge", "faults", "mismatch"):
+        for name in ("current_knowledge", "faults", "mismatch", "sonar"):
             if isinstance(kw.get(name), dict):
                 kw[name] = dataclasses.replace(getattr(self, name), **kw[name])
         return dataclasses.replace(self, **kw)
