@@ -76,7 +76,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
         traj_t.append(inf["t"])
         traj_x.append(inf["auv_state"][:6].copy())
         traj_u.append(inf["applied_input"].copy())
-        traj_obs.append(inf["obstacles"]["pos"].copy())
+        traj_obs.append(inf["truth"]["obstacles"]["pos"].copy())  # the real ones
 
     def on_reset(info: dict[str, Any]) -> None:
         ctrl.reset(task.seed, {**controller_view(info), "config": controller_config(env.config)})

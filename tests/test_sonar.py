@@ -104,3 +104,34 @@ def test_bad_sonar_settings_are_refused():
         S.SonarConfig(p_detect=1.5)
     with pytest.raises(ValueError, match=">= 0"):
         S.SonarConfig(sigma_range=-1.0)
+
+
+def test_phantoms_are_rare_and_info_survives_a_restore():
+    sc = get_scenario("high-speed").with_overrides(sonar={"mode": "sonar"})
+    core = AUVAvoidCore(make_config(sc), n=8)
+    for i in range(8):
+        core.reset_env(i, 30 + i)
+    core.refresh()
+    far = total = 0
+    for k in range(300):
+        core.step(np.tile([0.5, 0.0, 0.0], (8, 1)))
+        if k % 25 == 24:
+            for i in range(8):
+                told, truth = core.info(i)["obstacles"], core.info(i)["truth"]["obstacles"]
+                for p in told["pos"]:
+                    gap = np.linalg.norm(truth["pos"] - p, axis=1) - truth["radius"]
+                    far += gap.min() > 3.0
+                    total += 1
+    assert total > 20 and far <= 0.1 * total  # few tracks far from every real obstacle
+    snap = core.snapshot()
+    again = AUVAvoidCore(make_config(sc), n=8)
+    again.restore(snap)
+    assert again.info(0)["min_clearance"] == core.info(0)["min_clearance"]
+
+
+def test_a_controller_gets_neither_truth_nor_reward_terms():
+    from auvctl.env.episode import controller_view
+
+    core = _core()
+    view = controller_view(core.info(0))
+    assert "truth" not in view and "reward_terms" not in view

@@ -171,9 +171,10 @@ class AUVAvoidCore:
         self._fp, self._ip = kernel_parameters(config, self.max_steps)
         if self.perception.active:  # scratch of the perceived pass
             t = self.perception.tracks.shape[1]
-            self._obs_truth = np.zeros((n, self.obs_dim))
+            self._obs_truth = np.zeros((n, self.obs_dim))  # the truth pass's (unused) one
             self._scratch = {
-                "prev": np.zeros(n), "reward": np.zeros(n), "terms": np.zeros((n, 5)),
+                "prev": np.zeros(n), "reward": np.zeros(n),
+                "terms": np.zeros((n, len(REWARD_TERMS))),
                 "outcome": np.zeros(n, dtype=np.int64), "min_clear": np.zeros(n),
                 "risk_max": np.zeros(n), "cti_max": np.zeros(n), "goal": np.zeros(n),
                 "clear": np.zeros((n, t)), "risk": np.zeros((n, t)),
@@ -408,6 +409,8 @@ class AUVAvoidCore:
         for prefix, obj, fields, _ in self._parts():
             for k in fields:
                 np.copyto(getattr(obj, k), state[f"{prefix}.{k}"])
+        if self.perception.active:  # what info tells from the tracks (pings nothing again)
+            self._perceive(self.sim.status, False)
 
     # ------------------------------------------------------------------ info
     def world_state(self, i: int) -> dict[str, Any]:

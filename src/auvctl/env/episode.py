@@ -24,9 +24,14 @@ from auvctl.world.sensing import CurrentKnowledge
 Act = Callable[[np.ndarray, dict[str, Any]], Any]
 
 
+#: what ``info`` holds for the metrics and the learners only, never for a controller: the
+#: ground truth, and the reward terms (computed on the true obstacles)
+HIDDEN = ("truth", "reward_terms")
+
+
 def controller_view(info: dict[str, Any]) -> dict[str, Any]:
     """``info`` as a controller may see it: without the ground truth kept for metrics."""
-    return {k: v for k, v in info.items() if k != "truth"}
+    return {k: v for k, v in info.items() if k not in HIDDEN}
 
 
 def controller_config(config: EnvConfig) -> EnvConfig:

@@ -14,9 +14,10 @@ tracked contacts instead of the true obstacles (in the observation and in
   view.
 * **Tracker**: one constant-velocity Kalman filter per contact (NED position and
   velocity, white-noise acceleration ``q``), greedy nearest-neighbour association inside a
-  99 % chi-square gate, a track confirmed after two hits and deleted after three misses in
-  the field of view or ``coast`` s without a hit. Confirmed tracks are the obstacles the
-  controllers see (their filtered position, velocity and mean measured radius).
+  99 % chi-square gate; a new track is confirmed by a hit at the next ping or dropped, a
+  confirmed one dropped after three misses in the field of view, ``coast`` s without a
+  hit or a position variance beyond ``MAX_POS_VAR``. Confirmed tracks are the obstacles
+  the controllers see (their filtered position, velocity and mean measured radius).
 
 Every random number is counter-based (:func:`auvctl.kernels.normal`, keyed by the episode
 and the ping), and all arithmetic is compiled (numba, no fast-math): the same episode
@@ -36,6 +37,7 @@ from auvctl.kernels import njit, normal, uniform01
 SONAR_MODES = ("perfect", "sonar")
 MAX_FALSE = 3  # false-contact slots per ping
 GATE = 11.345  # chi-square, 3 degrees of freedom, 99 %
+MAX_POS_VAR = 75.0  # m^2: a track whose position variance grows beyond this is dropped
 # the float parameter vector of the kernels
 (P_FOV_H, P_FOV_V, P_RANGE, P_PD, P_SR0, P_SR1, P_SB, P_SE, P_FALSE, P_SRAD, P_Q, P_COAST,
  N_P) = range(13)  # fmt: skip
@@ -61,18 +63,25 @@ class SonarConfig:
     false_rate: float = 0.3  # false contacts per ping, on average
     sigma_radius: float = 0.1
     q: float = 0.05  # m^2/s^3, the tracker's white-noise acceleration
-    coast: float = 10.0  # s
+    coast: float = 3.0  # s: a confirmed track without a hit for longer is dropped
 
     def __post_init__(self) -> None:
         if self.mode not in SONAR_MODES:
             raise ValueError(f"sonar mode {self.mode!r}: choose from {', '.join(SONAR_MODES)}")
-        vals = self.vector()
+        try:
+            vals = np.array([*self.vector(), self.period], dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("sonar: every setting must be a number") from None
         if not np.all(np.isfinite(vals)) or np.any(vals < 0):
             raise ValueError("sonar: every setting must be a finite number >= 0")
         if not (0 < self.fov_h <= 2 * math.pi and 0 < self.fov_v <= math.pi):
             raise ValueError("sonar: fov_h must be in (0, 2 pi] and fov_v in (0, pi] rad")
-        if not (self.range_max > 0 and self.period > 0 and self.p_detect <= 1):
-            raise ValueError("sonar: range_max and period must be > 0, p_detect <= 1")
+        if not (self.range_max > 1 and self.period > 0 and self.p_detect <= 1):
+            raise ValueError("sonar: range_max must be > 1 m, period > 0 s, p_detect <= 1")
+        if not (math.isfinite(self.period) and self.period < 60 and self.q > 0):
+            raise ValueError("sonar: period must be below 60 s and q > 0 (m^2/s^3)")
+        if self.false_rate > MAX_FALSE:
+            raise ValueError(f"sonar: false_rate is at most {MAX_FALSE} contacts per ping")
 
     @property
     def active(self) -> bool:
@@ -101,6 +110,7 @@ def ping(x, pos, radius, active, key, count, p, meas):  # type: ignore[no-untype
     k = radius.shape[0]
     m = 0
     nz = 4 * (k + MAX_FALSE)
+    nkey = key ^ np.uint64(0x9E3779B97F4A7C15)  # the normals' own stream: no shared draws
     for j in range(k + MAX_FALSE):
         if j < k:
             if not active[j]:
@@ -114,19 +124,19 @@ def ping(x, pos, radius, active, key, count, p, meas):  # type: ignore[no-untype
             seen = seen and abs(elv) <= 0.5 * p[P_FOV_V]
             if not (seen and uniform01(key, count, 3 * j) < p[P_PD]):
                 continue
-            rad = radius[j] * max(1.0 + p[P_SRAD] * normal(key, count, 4 * j + 3, nz), 0.1)
+            rad = radius[j] * max(1.0 + p[P_SRAD] * normal(nkey, count, 4 * j + 3, nz), 0.1)
         else:  # a false contact
             f = j - k
             if not uniform01(key, count, 3 * j) < p[P_FALSE] / MAX_FALSE:
                 continue
-            rng = p[P_RANGE] * uniform01(key, count, 3 * j + 1)
+            rng = 1.0 + (p[P_RANGE] - 1.0) * uniform01(key, count, 3 * j + 1)
             brg = p[P_FOV_H] * (uniform01(key, count, 3 * j + 2) - 0.5)
             elv = p[P_FOV_V] * (uniform01(key, count, 3 * (k + MAX_FALSE) + f) - 0.5)
             rad = 0.5 + 1.5 * uniform01(key, count, 4 * (k + MAX_FALSE) + f)
         sr = p[P_SR0] + p[P_SR1] * rng
-        r = rng + sr * normal(key, count, 4 * j, nz)
-        b = brg + p[P_SB] * normal(key, count, 4 * j + 1, nz)
-        e = elv + p[P_SE] * normal(key, count, 4 * j + 2, nz)
+        r = rng + sr * normal(nkey, count, 4 * j, nz)
+        b = brg + p[P_SB] * normal(nkey, count, 4 * j + 1, nz)
+        e = elv + p[P_SE] * normal(nkey, count, 4 * j + 2, nz)
         xr, yr, zr = r * math.cos(e) * math.cos(b), r * math.cos(e) * math.sin(b), r * math.sin(e)
         a = cth * xr + sth * zr  # back from the pitch-yaw frame to NED
         meas[m, 0] = x[0] + cps * a - sps * yr
@@ -171,6 +181,8 @@ def _gate_distance(tr, z):  # type: ignore[no-untyped-def]
     for r in range(3):
         for c in range(3):
             s[r, c] = P[r, c] + (z[4] if r == c else 0.0)
+    if not _det3(s) > 0.0:
+        return np.inf
     si = _inv3(s)
     d = np.empty(3)
     for a in range(3):
@@ -180,6 +192,13 @@ def _gate_distance(tr, z):  # type: ignore[no-untyped-def]
         for c in range(3):
             out += d[r] * si[r, c] * d[c]
     return out
+
+
+@njit(cache=True)
+def _det3(s):  # type: ignore[no-untyped-def]
+    return (s[0, 0] * (s[1, 1] * s[2, 2] - s[1, 2] * s[1, 2])
+            - s[0, 1] * (s[0, 1] * s[2, 2] - s[1, 2] * s[0, 2])
+            + s[0, 2] * (s[0, 1] * s[1, 2] - s[1, 1] * s[0, 2]))  # fmt: skip
 
 
 @njit(cache=True)
@@ -330,10 +349,10 @@ class Perception:
             return
         self.STATE = ("tracks", "key", "last_ping", "pos", "vel", "radius", "seen")
         self.CONSTANTS = ("_p",)
-        self._p = cfg.vector()
+        self._p = np.array([*cfg.vector(), cfg.period, dt])
         self.every = max(1, round(cfg.period / dt))  # steps between pings
         self.dt = dt
-        t = slots + MAX_FALSE  # room for false contacts' tentative tracks
+        t = 2 * (slots + MAX_FALSE)  # room for tentative tracks of every detection
         self.tracks = np.zeros((n, t, N_T))
         self.key = np.zeros(n, dtype=np.uint64)
         self.last_ping = np.full(n, -1, dtype=np.int64)
