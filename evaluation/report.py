@@ -420,10 +420,14 @@ def _trajectories(folder: Path, summary: list[dict[str, Any]]) -> bool:
 def _md_cell(r: dict[str, Any] | None) -> str:
     if r is None:
         return "not run"
-    md = "-" if r["collisions"] else f"{r['min_dis_m_mean']:.2f}"
+
+    def num(v: float, digits: int) -> str:  # '-' where no run succeeded
+        return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+    md = "-" if r["collisions"] else num(r["min_dis_m_mean"], 2)
     return (
         f"{r['avoid_pct']:.0f} [{r['avoid_lo']:.0f}, {r['avoid_hi']:.0f}] / "
-        f"{r['time_s_mean']:.1f} / {md} / {r['rud_tv_deg_mean']:.1f}"
+        f"{num(r['time_s_mean'], 1)} / {md} / {num(r['rud_tv_deg_mean'], 1)}"
     )
 
 

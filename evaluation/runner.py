@@ -68,8 +68,9 @@ def _setup(task: EpisodeTask) -> tuple[AUVAvoidEnv, Controller, Recorder]:
 
 def run_episode(task: EpisodeTask) -> EpisodeResult:
     """Play the episode; every failure of the controller is an outcome, never a crash."""
-    wall0 = time.perf_counter()
     env, ctrl, rec = _setup(task)
+    # the worker's one-time set-up (controller, compilation) is not the episode's time
+    wall0 = time.perf_counter()
     traj_t, traj_x, traj_u, traj_obs = [], [], [], []
 
     def sample(inf: dict[str, Any]) -> None:

@@ -233,3 +233,16 @@ def test_bad_env_arguments():
         AUVAvoidEnv(risk="ttc")
     with pytest.raises(ValueError, match="unknown current"):
         AUVAvoidEnv(current="tidal-bore")
+
+
+def test_info_carries_a_safe_rl_cost():
+    from auvctl.env.engine import AUVAvoidCore
+
+    core = AUVAvoidCore(make_config("static"), n=1)
+    core.reset_env(0, 3)
+    core.refresh()
+    assert core.info(0)["cost"] == 0.0
+    pos, r = core.obstacles.pos[0, 0], core.obstacles.radius[0, 0]
+    core.sim.x[0, :3] = pos + np.array([r + 0.8 + 0.5, 0.0, 0.0])  # 0.5 m from its surface
+    core.refresh()
+    assert core.info(0)["cost"] == 1.0 and core.info(0)["outcome"] == "running"

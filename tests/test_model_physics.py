@@ -169,3 +169,13 @@ def test_rk4_substeps_converge():
             x = np.asarray(m.step(x, u, [0.3, -0.2, 0.05], 0.1)).ravel()
         out[ns] = x
     assert np.abs(out[2] - out[16]).max() < 1e-3
+
+
+def test_the_fitted_diameter_is_the_circle_through_the_track():
+    import numpy as np
+
+    from auvctl.sim.manoeuvres import fit_circle
+
+    a = np.linspace(0.0, 1.5 * np.pi, 200)
+    assert fit_circle(3.0 + 8.5 * np.cos(a), -2.0 + 8.5 * np.sin(a)) == pytest.approx(8.5)
+    assert fit_circle(np.arange(10.0), np.zeros(10)) == float("inf")  # a straight track

@@ -39,11 +39,13 @@ def run(args: argparse.Namespace) -> int:
         tc = turning_circle(model, rudder)
         print(
             f"  rudder {rudder:+5.1f} deg: yaw rate {tc.yaw_rate_deg_s:+6.2f} deg/s, "
-            f"diameter {tc.diameter_m:5.1f} m, roll {tc.roll_deg:+5.2f} deg, "
+            f"diameter {tc.diameter_m:5.1f} m (a circle fitted to the track; 2 u / |r| gives "
+            f"{tc.diameter_kinematic_m:4.1f} m), roll {tc.roll_deg:+5.2f} deg, "
             f"speed {tc.speed_m_s:4.2f} m/s"
         )
         ax.plot(tc.x[:, 1], tc.x[:, 0], label=f"rudder {rudder:+.0f} deg")
-        rows.append([rudder, tc.yaw_rate_deg_s, tc.diameter_m, tc.roll_deg, tc.speed_m_s])
+        rows.append([rudder, tc.yaw_rate_deg_s, tc.diameter_m, tc.diameter_kinematic_m,
+                     tc.roll_deg, tc.speed_m_s])  # fmt: skip
     ax.set_xlabel("East y (m)")
     ax.set_ylabel("North x (m)")
     ax.set_aspect("equal")
@@ -56,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         np.array(rows),
         delimiter=",",
         fmt="%.6g",
-        header="rudder_deg,yaw_rate_deg_s,diameter_m,roll_deg,speed_m_s",
+        header="rudder_deg,yaw_rate_deg_s,diameter_m,diameter_kinematic_m,roll_deg,speed_m_s",
         comments="",
     )
     print(f"wrote {out}/turning_circles.csv, .png, .pdf")

@@ -41,6 +41,9 @@ class RewardConfig:
     r_left_workspace: float = -50.0
     r_numerical_failure: float = -100.0
     r_timeout: float = 0.0
+    # safe-RL cost (Safety-Gymnasium's convention): info["cost"] is 1 in a step that ends
+    # with the surface clearance to a real obstacle below this, else 0; not in the reward
+    cost_margin: float = 1.0  # m
 
 
 @dataclass(frozen=True)

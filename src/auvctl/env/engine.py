@@ -460,5 +460,6 @@ class AUVAvoidCore:
         """The single-env ``info`` dict of slot i: outcome, reward terms, world state."""
         d = self.world_state(i)
         d["outcome"] = OUTCOMES[int(self.outcome[i])]
+        d["cost"] = float(self.min_clearance[i] < self.config.reward.cost_margin)
         d["reward_terms"] = {k: float(self._terms[i, j]) for j, k in enumerate(REWARD_TERMS)}
         return d

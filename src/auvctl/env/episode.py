@@ -25,8 +25,8 @@ Act = Callable[[np.ndarray, dict[str, Any]], Any]
 
 
 #: what ``info`` holds for the metrics and the learners only, never for a controller: the
-#: ground truth, and the reward terms (computed on the true obstacles)
-HIDDEN = ("truth", "reward_terms")
+#: ground truth, and the reward terms and safe-RL cost (computed on the true obstacles)
+HIDDEN = ("truth", "reward_terms", "cost")
 
 
 def controller_view(info: dict[str, Any]) -> dict[str, Any]:

@@ -99,6 +99,7 @@ class _Batch:
             "risk_max": c._told("risk_max", c.risk_max).copy(),
             "cti_max": c._told("cti_max", c.cti_max).copy(),
             "goal_distance": c.goal_dist.copy(),
+            "cost": (c.min_clearance < c.config.reward.cost_margin).astype(np.float64),
             "truth": {
                 "current": c.vc.copy(),
                 "applied_input": c.sim.u.copy(),
