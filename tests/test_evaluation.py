@@ -333,6 +333,7 @@ def test_results_from_other_weights_are_never_mixed(tmp_path, monkeypatch):
 def test_a_cell_without_successes_prints_dashes():
     from auvctl.evaluation.report import _md_cell
 
+    nan = float("nan")
     r = {"collisions": 3, "avoid_pct": 0.0, "avoid_lo": 0.0, "avoid_hi": 56.0,
-         "time_s_mean": float("nan"), "min_dis_m_mean": float("nan"), "rud_tv_deg_mean": float("nan")}  # fmt: skip
+         "time_s_mean": nan, "min_dis_m_mean": nan, "rud_tv_deg_mean": nan}  # fmt: skip
     assert _md_cell(r) == "0 [0, 56] / - / - / -"
