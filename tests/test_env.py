@@ -246,3 +246,22 @@ def test_info_carries_a_safe_rl_cost():
     core.sim.x[0, :3] = pos + np.array([r + 0.8 + 0.5, 0.0, 0.0])  # 0.5 m from its surface
     core.refresh()
     assert core.info(0)["cost"] == 1.0 and core.info(0)["outcome"] == "running"
+
+
+def test_render_modes():
+    import gymnasium as gym
+
+    env = gym.make("auvctl/AUVAvoid-v0", scenario="low-speed", render_mode="rgb_array")
+    env.reset(seed=1)
+    for _ in range(5):
+        env.step(np.array([0.5, 0.0, 0.0]))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0  # something is drawn
+    quiet = gym.make("auvctl/AUVAvoid-v0", render_mode=None)  # SB3's make_vec_env passes it
+    quiet.reset(seed=1)
+    assert quiet.render() is None
+    from auvctl.env.gym_env import AUVAvoidEnv
+
+    with pytest.raises(ValueError, match="render_mode 'ansi'"):
+        AUVAvoidEnv(render_mode="ansi")

@@ -38,10 +38,18 @@ class AUVAvoidEnv(gym.Env):
     episode seeds from a generator seeded with ``s``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self, config: EnvConfig | None = None, render_mode: str | None = None, **kwargs: Any
+    ) -> None:
         super().__init__()
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode {render_mode!r}: choose None or "
+                + ", ".join(self.metadata["render_modes"])
+            )
+        self.render_mode = render_mode
         self.config = config if config is not None else make_config(**kwargs)
         self.core = AUVAvoidCore(self.config, n=1)
         self.observation_space = observation_space(self.config)
@@ -49,6 +57,7 @@ class AUVAvoidEnv(gym.Env):
         self._seeds: np.random.Generator | None = None
         self._action = np.zeros((1, 3))
         self._ended = True  # step() needs a reset() first
+        self._trail: list[np.ndarray] = []  # the vehicle's positions, for render()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -66,6 +75,7 @@ class AUVAvoidEnv(gym.Env):
         self.core.reset_env(0, episode)
         self.core.refresh()
         self._ended = False
+        self._trail = [self.core.sim.x[0, :3].copy()] if self.render_mode else []
         return self.core.observe()[0], self.core.info(0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -79,6 +89,8 @@ class AUVAvoidEnv(gym.Env):
         self._action[0] = a
         reward, terminated, truncated = self.core.step(self._action)
         self._ended = bool(terminated[0] or truncated[0])
+        if self.render_mode:
+            self._trail.append(self.core.sim.x[0, :3].copy())
         return (
             self.core.observe()[0],
             float(reward[0]),
@@ -86,6 +98,15 @@ class AUVAvoidEnv(gym.Env):
             bool(truncated[0]),
             self.core.info(0),
         )
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: the current frame (H, W, 3) uint8, top and side
+        views (:mod:`auvctl.env.render`); else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from auvctl.env.render import render_frame
+
+        return render_frame(self.core, 0, np.array(self._trail).reshape(-1, 3))
 
     @property
     def episode_seed(self) -> int:
