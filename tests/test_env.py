@@ -222,8 +222,21 @@ def test_sb3_vec_env():
         if done.any():
             i = int(np.flatnonzero(done)[0])
             assert "terminal_observation" in infos[i] and infos[i]["TimeLimit.truncated"]
+            ep = infos[i]["episode"]  # SB3's Monitor statistics
+            assert ep["l"] == 20 and isinstance(ep["r"], float) and ep["t"] >= 0
             done_seen = True
     assert done_seen
+
+
+def test_sb3_logs_episode_returns_without_a_monitor(tmp_path):
+    from stable_baselines3 import PPO
+
+    from auvctl.env import make_sb3_vec_env as exported
+
+    venv = exported(num_envs=4, scenario="static", time_limit=2.0, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    assert len(model.ep_info_buffer) > 0 and "r" in model.ep_info_buffer[0]
 
 
 def test_bad_env_arguments():

@@ -8,6 +8,7 @@ that :class:`~auvctl.env.gym_env.AUVAvoidEnv` plays after ``reset(seed=seed + i)
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -163,7 +164,12 @@ class AUVAvoidVectorEnv(VectorEnv):
 def make_sb3_vec_env(
     num_envs: int = 8, config: EnvConfig | None = None, seed: int | None = None, **kwargs: Any
 ):  # type: ignore[no-untyped-def]
-    """A stable-baselines3 ``VecEnv`` over the same batched core (imports SB3 lazily)."""
+    """A stable-baselines3 ``VecEnv`` over the same batched core (imports SB3 lazily).
+
+    A finished episode's info holds SB3's ``terminal_observation`` and
+    ``TimeLimit.truncated``, the ``outcome``, and ``episode`` statistics as SB3's
+    ``Monitor`` writes them (``r`` return, ``l`` length in steps, ``t`` wall seconds since
+    the env was made), so SB3 logs ``ep_rew_mean`` without a ``VecMonitor``."""
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
     class AUVAvoidSB3VecEnv(VecEnv):
@@ -178,8 +184,11 @@ def make_sb3_vec_env(
             super().__init__(num_envs, observation_space(cfg), ACTION_SPACE)
             self._actions = np.zeros((num_envs, 3))
             self._seed = seed
+            self._ret, self._len = np.zeros(num_envs), np.zeros(num_envs, dtype=np.int64)
+            self._t0 = time.time()
 
         def reset(self):  # type: ignore[no-untyped-def]
+            self._ret[:], self._len[:] = 0.0, 0
             self._batch.reset(self._seed)
             self._seed = None  # later resets continue each slot's seed stream
             return self._batch.core.observe()
@@ -191,13 +200,18 @@ def make_sb3_vec_env(
             obs, rew, term, trunc, final_obs, final_info = self._batch.step(self._actions)
             outcomes = final_info["outcome"] if final_info is not None else None
             infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+            self._ret += rew
+            self._len += 1
             if final_obs is not None and outcomes is not None:
                 for i in np.flatnonzero(term | trunc):
                     infos[i] = {
                         "terminal_observation": final_obs[i],
                         "outcome": outcomes[i],
                         "TimeLimit.truncated": bool(trunc[i] and not term[i]),
-                    }
+                        "episode": {"r": float(self._ret[i]), "l": int(self._len[i]),
+                                    "t": round(time.time() - self._t0, 6)},
+                    }  # fmt: skip
+                    self._ret[i], self._len[i] = 0.0, 0
             return obs, rew.astype(np.float32), term | trunc, infos
 
         def seed(self, seed: int | None = None):  # type: ignore[no-untyped-def]
