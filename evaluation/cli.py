@@ -4,9 +4,11 @@ functions."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from auvctl.errors import UserError
 
@@ -64,6 +66,13 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         help="with --expect: exit 1 unless episodes.csv reproduces CSV byte for byte",
     )
     sp.add_argument(
+        "--method-option",
+        action="append",
+        metavar="METHOD.KEY=VALUE",
+        help="an option for a method's factory (VALUE as JSON, else a string; repeatable), "
+        "e.g. rmpc.horizon=30 or my-method.gain=0.8",
+    )
+    sp.add_argument(
         "--condition",
         default="nominal",
         help="held-out world changes applied to every scenario: nominal (default), "
@@ -87,9 +96,11 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         condition, overrides = combine(args.condition)
     except ValueError as exc:
         raise UserError(f"--condition: {exc}") from None
+    methods = _methods(args.methods, list(available_methods()), seed_methods())
     s = CompareSettings(
         scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
-        methods=_methods(args.methods, list(available_methods()), seed_methods()),
+        methods=methods,
+        method_options=method_options(args.method_option or [], methods),
         runs=args.runs,
         seed=args.seed,
         out=Path(args.out),
@@ -118,6 +129,24 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         if args.strict and not rep.identical:
             return 1
     return 0
+
+
+def method_options(items: list[str], methods: list[str]) -> dict[str, dict[str, Any]]:
+    """``METHOD.KEY=VALUE`` strings -> {method: {key: value}} (VALUE as JSON, else text)."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        lhs, sep, value = item.partition("=")
+        name, dot, key = lhs.strip().rpartition(".")
+        if not sep or not dot or not name or not key:
+            raise UserError(f"--method-option {item!r}: write METHOD.KEY=VALUE (rmpc.horizon=30)")
+        if name not in methods:
+            raise UserError(f"--method-option {item!r}: {name} is not among --methods")
+        try:
+            parsed: Any = json.loads(value)
+        except json.JSONDecodeError:
+            parsed = value
+        out.setdefault(name, {})[key] = parsed
+    return out
 
 
 def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:

@@ -313,6 +313,10 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
         except MethodUnavailable as exc:
             unavailable[name] = str(exc)
             log(str(exc))
+        except (TypeError, ValueError) as exc:  # an option the method does not take
+            if not spec.options:
+                raise
+            raise UserError(f"--method-option for {name}: {exc}") from None
 
     code = code_fingerprint()
     run_meta = {
@@ -329,6 +333,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
         "code_fingerprint": code,
         "base_seed": s.seed,
         "condition": s.condition,
+        "method_options": s.method_options or {},
         "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
     }
     meta_path = out / "run.json"

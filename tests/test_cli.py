@@ -197,3 +197,20 @@ def test_scenario_time_limit_must_be_positive():
 
 def test_bench_train_refuses_an_unknown_setting(tmp_path):
     assert_user_error(["bench", "train", "--set", "nope=1"], tmp_path, match="unknown training")
+
+
+def test_compare_passes_method_options(tmp_path):
+    import json as js
+
+    out = tmp_path / "o"
+    base = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
+            "--trajectories", "0", "--no-progress"]  # fmt: skip
+    assert main([*base, "--method-option", "apf.k_rep=9.5", "--out", str(out)]) == 0
+    meta = js.loads((out / "run.json").read_text())
+    assert meta["method_options"] == {"apf": {"k_rep": 9.5}}
+    assert_user_error([*base, "--method-option", "apf.warp=1", "--out", str(tmp_path / "a")],
+                      tmp_path, match="--method-option for apf")  # fmt: skip
+    assert_user_error([*base, "--method-option", "rmpc.horizon=3", "--out", str(tmp_path / "b")],
+                      tmp_path, match="rmpc is not among --methods")  # fmt: skip
+    assert_user_error([*base, "--method-option", "k_rep=3", "--out", str(tmp_path / "c")],
+                      tmp_path, match="METHOD.KEY=VALUE")  # fmt: skip
