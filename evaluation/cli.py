@@ -73,6 +73,19 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         "e.g. rmpc.horizon=30 or my-method.gain=0.8",
     )
     sp.add_argument(
+        "--current",
+        metavar="FILE.nc",
+        help="run every method in the currents of this NetCDF file (CF or CMEMS/HYCOM/DUACS "
+        "names; docs/currents.md) instead of the scenarios' synthetic field",
+    )
+    sp.add_argument(
+        "--current-origin",
+        default="random",
+        metavar="LAT,LON|random",
+        help="where the mission box's origin lies in the file (deg); random: a wet point "
+        "per episode, at least 5 deg from the equator (default)",
+    )
+    sp.add_argument(
         "--condition",
         default="nominal",
         help="held-out world changes applied to every scenario: nominal (default), "
@@ -96,6 +109,11 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         condition, overrides = combine(args.condition)
     except ValueError as exc:
         raise UserError(f"--condition: {exc}") from None
+    if args.current:
+        if "current" in overrides:
+            raise UserError(f"--current and --condition {condition} both set the current")
+        overrides["current"] = user_current(args.current, args.current_origin)
+        condition = f"{condition}+current={Path(args.current).name}"
     methods = _methods(args.methods, list(available_methods()), seed_methods())
     s = CompareSettings(
         scenarios=parse_list(args.scenarios, SCENARIOS, "scenarios"),
@@ -129,6 +147,34 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         if args.strict and not rep.identical:
             return 1
     return 0
+
+
+def user_current(path: str, origin: str) -> Any:
+    """The ``netcdf`` current of ``--current FILE --current-origin LAT,LON|random``,
+    checked now (one line for a bad file or origin) and pinned to the file's SHA-256."""
+    from auvctl.world.currents import CurrentSpec, file_sha256, make_current
+    from auvctl.world.netcdf import CurrentFileError
+
+    if origin.strip() == "random":
+        where: Any = "random"
+    else:
+        try:
+            lat, lon = (float(v) for v in origin.split(","))
+        except ValueError:
+            raise UserError(f"--current-origin {origin!r}: write LAT,LON (deg) or random") from None
+        if not (-90 <= lat <= 90 and -360 <= lon <= 360):
+            raise UserError(f"--current-origin {origin!r}: latitude or longitude out of range")
+        where = (lat, lon)
+    if not Path(path).is_file():
+        raise UserError(f"--current {path}: no such file")
+    spec = CurrentSpec(
+        "netcdf", {"path": str(Path(path).resolve()), "origin": where, "sha256": file_sha256(path)}
+    )
+    try:
+        make_current(spec, 1)  # loads (a crop of) the file: every error is one line now
+    except (CurrentFileError, ValueError, OSError) as exc:
+        raise UserError(f"--current {path}: {exc}") from None
+    return spec
 
 
 def method_options(items: list[str], methods: list[str]) -> dict[str, dict[str, Any]]:

@@ -212,3 +212,45 @@ def test_a_huge_declared_grid_is_cropped_lazily_or_refused(tmp_path):
         load_current_grid(p)
     g = load_current_grid(p, lat_range=(20.0, 20.1), lon_range=(110.0, 110.1))
     assert g.u.shape[2:] == (17, 6) and np.allclose(g.u, 0.1)
+
+
+def test_compare_runs_in_a_users_current_file(tmp_path):
+    import json
+
+    from conftest import assert_user_error
+
+    from auvctl.cli import main
+    from auvctl.world.currents import scs_sample_path
+
+    f = tmp_path / "mine.nc"
+    f.write_bytes(scs_sample_path().read_bytes())
+    out = tmp_path / "o"
+    base = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "2",
+            "--trajectories", "0", "--no-progress"]  # fmt: skip
+    assert main([*base, "--current", str(f), "--out", str(out)]) == 0
+    meta = json.loads((out / "run.json").read_text())
+    cur = meta["scenarios"]["static"]["current"]
+    assert cur["name"] == "netcdf" and cur["kwargs"]["sha256"] and "mine.nc" in meta["condition"]
+    assert_user_error([*base, "--current", str(tmp_path / "none.nc"), "--out", str(tmp_path / "a")],
+                      tmp_path, match="no such file")  # fmt: skip
+    assert_user_error([*base, "--current", str(f), "--current-origin", "north", "--out",
+                       str(tmp_path / "b")], tmp_path, match="LAT,LON")  # fmt: skip
+    assert_user_error([*base, "--current", str(f), "--condition", "cmems-scs", "--out",
+                       str(tmp_path / "c")], tmp_path, match="both set the current")  # fmt: skip
+    f.write_bytes(f.read_bytes() + b"\\0")  # the file changed since: a resume refuses it
+    assert_user_error([*base, "--current", str(f), "--out", str(out)], tmp_path)
+
+
+def test_the_origin_is_in_info_and_random_origins_avoid_the_equator():
+    from auvctl.env import make_config
+    from auvctl.env.engine import AUVAvoidCore
+    from auvctl.world.currents import CurrentSpec, scs_sample_path
+
+    spec = CurrentSpec("netcdf", {"path": str(scs_sample_path()), "origin": "random"})
+    core = AUVAvoidCore(make_config("static", current=spec), n=1)
+    for seed in range(10):
+        core.reset_env(0, seed)
+        core.refresh()
+        lat, _ = core.info(0)["origin"]
+        assert abs(lat) >= 5.0
+    assert AUVAvoidCore(make_config("static"), n=1).info(0)["origin"] is None

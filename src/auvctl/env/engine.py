@@ -437,6 +437,9 @@ class AUVAvoidCore:
             "obstacles": told,
             "current": self.vc_known[i].copy(),  # what the vehicle is told
             "current_valid": bool(self.vc_valid[i]),
+            # the mission box's origin (lat, lon deg) in a current file, else None: a
+            # vehicle knows where it is
+            "origin": self._origin(i),
             # what the vehicle can tell: from its tracks under sonar, else the truth
             "min_clearance": float(self._told("min_clear", self.min_clearance)[i]),
             "risk_max": float(self._told("risk_max", self.risk_max)[i]),
@@ -448,10 +451,17 @@ class AUVAvoidCore:
                 "current": self.vc[i].copy(),
                 "applied_input": self.sim.u[i].copy(),
                 "obstacles": truth_obstacles,
+                "current_model": self.current.describe(i),
                 "min_clearance": float(self.min_clearance[i]),
                 "cti_max": float(self.cti_max[i]),
             },
         }
+
+    def _origin(self, i: int) -> tuple[float, float] | None:
+        d = self.current.describe(i)
+        if "origin_lat" not in d:
+            return None
+        return (d["origin_lat"], d["origin_lon"])
 
     def _told(self, name: str, truth: np.ndarray) -> np.ndarray:
         return self._scratch[name] if self.perception.active else truth

@@ -30,7 +30,13 @@ from typing import Any
 import numpy as np
 
 from auvctl.world.geometry import Box
-from auvctl.world.netcdf import EARTH_RADIUS_M, CurrentGrid, load_current_grid, sample_grid
+from auvctl.world.netcdf import (
+    EARTH_RADIUS_M,
+    CurrentFileError,
+    CurrentGrid,
+    load_current_grid,
+    sample_grid,
+)
 
 M2_PERIOD_S = 12.4206012 * 3600.0  # principal lunar semi-diurnal tide
 
@@ -301,7 +307,9 @@ class CurrentSpec:
 
     ``name``: ``none``, ``uniform`` (``velocity=(vx, vy, vz)``), ``synthetic``
     (``config=SyntheticCurrentConfig(...)``), ``cmems-scs`` (``depth_profile_m``) or
-    ``netcdf`` (``path``, ``origin``, ``time_policy``, ``depth_profile_m``, ``start_time``).
+    ``netcdf`` (``path``, ``origin`` ((lat, lon) or ``"random"``), ``time_policy``,
+    ``depth_profile_m``, ``start_time``, ``lat_range``, ``lon_range``, ``min_abs_lat``
+    (default 5 deg for random origins, 0 otherwise), ``sha256`` (the file must have it)).
     """
 
     name: str = "synthetic"
@@ -333,6 +341,11 @@ def make_current(spec: CurrentSpec | str, n: int, box: Box | None = None) -> Cur
     if spec.name == "netcdf":
         if "path" not in kw:
             raise ValueError("the netcdf current needs path=FILE.nc")
+        want = kw.pop("sha256", None)
+        if want is not None and file_sha256(kw["path"]) != want:
+            raise CurrentFileError(
+                f"{kw['path']} is not the file this run was made with (SHA-256 differs)"
+            )
         origin = kw.get("origin", "random")
         if not isinstance(origin, str) and "lat_range" not in kw and "lon_range" not in kw:
             extent = float(np.max(np.abs(np.concatenate([(box or Box()).lo, (box or Box()).hi]))))
@@ -345,7 +358,19 @@ def make_current(spec: CurrentSpec | str, n: int, box: Box | None = None) -> Cur
             time_policy=kw.pop("time_policy", "clamp"),
             lat_range=kw.pop("lat_range", None),
             lon_range=kw.pop("lon_range", None),
-            min_abs_lat=kw.pop("min_abs_lat", 0.0),
+            # random origins keep clear of the equator, where geostrophy fails
+            min_abs_lat=kw.pop("min_abs_lat", 5.0 if isinstance(origin, str) else 0.0),
         )
         return GriddedCurrent(n, grid, **kw)
     raise ValueError(f"unknown current {spec.name!r}; choose from {', '.join(CURRENT_NAMES)}")
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a current file (a run records it; a resume checks it)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

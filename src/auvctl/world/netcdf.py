@@ -107,8 +107,9 @@ def _find_var(ds, comp: str, required: bool):  # type: ignore[no-untyped-def]
     if required:
         raise CurrentFileError(
             f"no {'eastward' if comp == 'u' else 'northward'} velocity variable found "
-            f"(looked for standard_name {STANDARD_NAMES[comp][0]!r} and names "
-            f"{', '.join(ALIASES[comp])}); variables present: {', '.join(map(str, ds.data_vars))}"
+            f"(looked for the standard_names {', '.join(STANDARD_NAMES[comp])} and the "
+            f"names {', '.join(ALIASES[comp])}); variables present: "
+            f"{', '.join(map(str, ds.data_vars))}"
         )
     return None
 
