@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from auvctl.control.base import Controller
+from auvctl.control.base import Controller, present
 from auvctl.env.config import make_config
 from auvctl.env.episode import controller_config, controller_view, play_episode
 from auvctl.env.gym_env import AUVAvoidEnv
@@ -77,7 +77,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
         traj_t.append(inf["t"])
         traj_x.append(inf["auv_state"][:6].copy())
         traj_u.append(inf["applied_input"].copy())
-        traj_obs.append(inf["truth"]["obstacles"]["pos"].copy())  # the real ones
+        traj_obs.append(present(inf["truth"]["obstacles"])["pos"])  # the real ones
 
     def on_reset(info: dict[str, Any]) -> None:
         ctrl.reset(task.seed, {**controller_view(info), "config": controller_config(env.config)})

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import auvctl  # noqa: F401  (registers auvctl/AUVAvoid-v0)
+from auvctl.control import present
 from auvctl.env import OUTCOMES, REWARD_TERMS, make_config
 from auvctl.env.gym_env import AUVAvoidEnv
 from auvctl.env.vector import AUVAvoidVectorEnv, make_sb3_vec_env
@@ -57,7 +58,7 @@ def test_same_seed_same_episode():
 def test_batched_equals_single_episode_by_episode():
     n, steps, seed = 3, 400, 100
     cfg = make_config("high-speed", time_limit=15.0)  # short episodes: autoresets happen
-    vec = AUVAvoidVectorEnv(num_envs=n, config=cfg)
+    vec = AUVAvoidVectorEnv(num_envs=n, config=cfg, autoreset_mode="same_step")
     singles = [AUVAvoidEnv(config=cfg) for _ in range(n)]
     obs_v, _ = vec.reset(seed=seed)
     for i, e in enumerate(singles):
@@ -76,6 +77,45 @@ def test_batched_equals_single_episode_by_episode():
                 resets += 1
             assert np.array_equal(o, obs_v[i])
     assert resets >= n  # episodes ended and restarted on both sides
+
+
+def test_next_step_autoreset_equals_single_episodes():
+    n, steps, seed = 3, 400, 100
+    cfg = make_config("high-speed", time_limit=15.0)
+    vec = AUVAvoidVectorEnv(num_envs=n, config=cfg)  # gymnasium's default: NEXT_STEP
+    singles = [AUVAvoidEnv(config=cfg) for _ in range(n)]
+    vec.reset(seed=seed)
+    for i, e in enumerate(singles):
+        e.reset(seed=seed + i)
+    ended = [False] * n
+    rng = np.random.default_rng(0)
+    resets = 0
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, (n, 3))
+        obs_v, rew_v, term_v, trunc_v, _ = vec.step(a)
+        for i, e in enumerate(singles):
+            if ended[i]:  # this step resets the slot: its action is ignored
+                o, _ = e.reset()
+                assert rew_v[i] == 0.0 and not term_v[i] and not trunc_v[i]
+                ended[i] = False
+                resets += 1
+            else:
+                o, r, te, tr, _ = e.step(a[i])
+                assert r == rew_v[i] and te == term_v[i] and tr == trunc_v[i]
+                ended[i] = te or tr
+            assert np.array_equal(o, obs_v[i])
+    assert resets >= n
+
+
+def test_gymnasium_vector_wrappers_accept_the_vector_env():
+    from gymnasium.wrappers.vector import NormalizeObservation
+
+    venv = NormalizeObservation(AUVAvoidVectorEnv(num_envs=2, scenario="static"))
+    obs, _ = venv.reset(seed=0)
+    obs, *_ = venv.step(np.zeros((2, 3)))
+    assert obs.shape == (2, venv.single_observation_space.shape[0])
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        AUVAvoidVectorEnv(num_envs=2, autoreset_mode="disabled")
 
 
 def test_hostile_actions_are_clipped_or_rejected():
@@ -194,9 +234,29 @@ def test_info_carries_the_world_state():
     env = _fresh()
     _, _, _, _, info = env.step(np.zeros(3))
     assert info["auv_state"].shape == (12,) and info["goal"].shape == (3,)
-    ob = info["obstacles"]
-    assert ob["pos"].shape[1] == 3 and ob["pos"].shape[0] == ob["radius"].shape[0] >= 1
+    ob = info["obstacles"]  # fixed size over the slots, with a mask
+    slots = env.config.scenario.slots
+    assert ob["pos"].shape == (slots, 3) and ob["radius"].shape == ob["active"].shape == (slots,)
+    real = present(ob)
+    assert 1 <= len(real["radius"]) == int(ob["active"].sum()) and np.all(real["radius"] > 0)
     assert info["current"].shape == (3,) and isinstance(info["current_valid"], bool)
+
+
+@pytest.mark.parametrize("mode", ["sync", "async", "vector_entry_point"])
+def test_gymnasium_vector_modes(mode):
+    import gymnasium as gym
+
+    venv = gym.make_vec("auvctl/AUVAvoid-v0", num_envs=3, vectorization_mode=mode,
+                        scenario="static", time_limit=1.0)  # fmt: skip
+    obs, infos = venv.reset(seed=0)
+    assert obs.shape == (3, venv.single_observation_space.shape[0])
+    assert "obstacles" in infos or "obstacle_pos" in infos  # stacked over the 3 envs
+    ended = False
+    for _ in range(12):  # past an episode's end: every mode resets it
+        obs, _, term, trunc, _ = venv.step(np.zeros((3, 3), dtype=np.float32))
+        ended |= bool(np.any(term | trunc))
+    assert ended and obs.shape[0] == 3 and np.all(np.isfinite(obs))
+    venv.close()
 
 
 def test_risk_can_be_removed_from_the_observation():

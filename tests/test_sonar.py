@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from auvctl.control import present
 from auvctl.env import make_config
 from auvctl.env.engine import AUVAvoidCore
 from auvctl.world import sonar as S
@@ -36,7 +37,7 @@ def test_tracks_follow_the_obstacles_in_view_only():
     core = _core(false_rate=0.0, p_detect=1.0)
     _fly(core, 30)  # six pings
     info = core.info(0)
-    told, truth = info["obstacles"], info["truth"]["obstacles"]
+    told, truth = present(info["obstacles"]), present(info["truth"]["obstacles"])
     assert 0 < len(told["radius"]) <= len(truth["radius"])
     x = core.sim.x[0]
     for p, r in zip(told["pos"], told["radius"], strict=True):
@@ -50,7 +51,7 @@ def test_tracks_follow_the_obstacles_in_view_only():
     behind = x[:3] - 8.0 * np.array([math.cos(x[5]), math.sin(x[5]), 0.0])
     core.obstacles.pos[0, 0] = behind
     _fly(core, 20)
-    told = core.info(0)["obstacles"]["pos"]
+    told = present(core.info(0)["obstacles"])["pos"]
     assert np.all(np.linalg.norm(told - core.obstacles.pos[0, 0], axis=1) > 2.0)
 
 
@@ -66,7 +67,8 @@ def test_the_metrics_use_the_truth_and_the_controller_the_tracks():
     core = _core(p_detect=0.0, false_rate=0.0)  # a blind sonar
     _fly(core, 10)
     info = core.info(0)
-    assert len(info["obstacles"]["radius"]) == 0 and len(info["truth"]["obstacles"]["radius"]) > 0
+    seen, real = present(info["obstacles"]), present(info["truth"]["obstacles"])
+    assert len(seen["radius"]) == 0 and len(real["radius"]) > 0
     assert info["min_clearance"] == math.inf  # nothing perceived
     assert info["truth"]["min_clearance"] < math.inf
     obs = core.observe()[0]
@@ -117,7 +119,8 @@ def test_phantoms_are_rare_and_info_survives_a_restore():
         core.step(np.tile([0.5, 0.0, 0.0], (8, 1)))
         if k % 25 == 24:
             for i in range(8):
-                told, truth = core.info(i)["obstacles"], core.info(i)["truth"]["obstacles"]
+                inf = core.info(i)
+                told, truth = present(inf["obstacles"]), present(inf["truth"]["obstacles"])
                 for p in told["pos"]:
                     gap = np.linalg.norm(truth["pos"] - p, axis=1) - truth["radius"]
                     far += gap.min() > 3.0

@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from auvctl.control.autopilot import Autopilot
-from auvctl.control.base import Controller
+from auvctl.control.base import Controller, present
 from auvctl.kernels import HAVE_NUMBA, njit
 from auvctl.model.remus100 import rotation_matrix
 from auvctl.numerics import dot, matvec, norm
@@ -166,7 +166,7 @@ def sensed_direction(
 ) -> np.ndarray:
     """The field's unit direction (NED) for the world state ``info`` and AUV state ``x``,
     from the obstacles the sensor detects (surface clearance <= ``sense`` m)."""
-    ob = info["obstacles"]
+    ob = present(info["obstacles"])
     if HAVE_NUMBA:
         return field_direction(
             np.asarray(x, dtype=np.float64), np.asarray(info["goal"], dtype=np.float64),

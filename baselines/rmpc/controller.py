@@ -21,7 +21,7 @@ import numpy as np
 
 from auvctl.baselines.rmpc.qp import LTVQP, NU, NX, STATE_BOUNDED, QPWeights
 from auvctl.control.autopilot import Autopilot
-from auvctl.control.base import Controller, input_to_action
+from auvctl.control.base import Controller, input_to_action, present
 from auvctl.control.lqr import dare_gain
 from auvctl.model import AUVModel, initial_state
 from auvctl.numerics import matvec, norm
@@ -269,7 +269,7 @@ class RMPCController(Controller):
         N, M = c.horizon, c.max_obstacles
         normals = np.zeros((N, M, 3))
         bounds = np.full((N, M), -np.inf)
-        ob = info["obstacles"]
+        ob = present(info["obstacles"])
         if len(ob["radius"]) == 0:
             return normals, bounds
         pos = Xb[0, :3]
@@ -309,7 +309,7 @@ class RMPCController(Controller):
 
     def _safe(self, x: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         self.stats["fallback_safe"] += 1  # counted per step flown this way
-        ob = info["obstacles"]
+        ob = present(info["obstacles"])
         psi_d = float(x[5])
         if len(ob["radius"]):
             j = int(np.argmin(np.linalg.norm(ob["pos"] - x[:3], axis=1) - ob["radius"]))

@@ -53,3 +53,11 @@ def input_to_action(u: np.ndarray, u_min: np.ndarray, u_max: np.ndarray) -> np.n
         a = 2.0 * (float(u[i]) - float(u_min[i])) / (float(u_max[i]) - float(u_min[i])) - 1.0
         out[i] = min(max(a, -1.0), 1.0)
     return out
+
+
+def present(obstacles: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The obstacles that are there: ``info["obstacles"]`` (fixed-size arrays over the
+    obstacle slots, so that vector environments can stack them) without its padding
+    rows. Keys ``pos`` (M, 3) NED m, ``vel`` (M, 3) m/s, ``radius`` (M,) m."""
+    keep = np.asarray(obstacles["active"], dtype=bool)
+    return {k: np.asarray(obstacles[k])[keep] for k in ("pos", "vel", "radius")}

@@ -416,16 +416,17 @@ class AUVAvoidCore:
     def world_state(self, i: int) -> dict[str, Any]:
         """Structured world state of slot i (plain numpy arrays; NED m, m/s, rad)."""
         ob, pc = self.obstacles, self.perception
-        m = int(ob.count[i])
+        # fixed-size arrays over the slots and a mask (auvctl.control.present drops the
+        # padding), so gymnasium's vector environments can stack them
         truth_obstacles = {
-            "pos": ob.pos[i, :m].copy(),
-            "vel": ob.vel[i, :m].copy(),
-            "radius": ob.radius[i, :m].copy(),
+            "pos": ob.pos[i].copy(),
+            "vel": ob.vel[i].copy(),
+            "radius": ob.radius[i].copy(),
+            "active": ob.active[i].copy(),
         }
         if pc.active:  # what the vehicle perceives: its confirmed sonar tracks
-            seen = pc.seen[i]
-            told = {"pos": pc.pos[i][seen].copy(), "vel": pc.vel[i][seen].copy(),
-                    "radius": pc.radius[i][seen].copy()}  # fmt: skip
+            told = {"pos": pc.pos[i].copy(), "vel": pc.vel[i].copy(),
+                    "radius": pc.radius[i].copy(), "active": pc.seen[i].copy()}  # fmt: skip
         else:
             told = truth_obstacles
         return {

@@ -47,12 +47,14 @@ def _view(ax: Any, info: dict, trail: np.ndarray, axes: tuple[int, int], lims: t
           xlabel: str, ylabel: str) -> None:  # fmt: skip
     from matplotlib.patches import Circle
 
+    from auvctl.control.base import present
+
     a, b = axes
-    truth = info["truth"]["obstacles"]
+    truth = present(info["truth"]["obstacles"])
     for p, r in zip(truth["pos"], truth["radius"], strict=True):
         ax.add_patch(Circle((p[a], p[b]), r, color="0.55", alpha=0.6, lw=0))
-    if info["obstacles"] is not truth:
-        seen = info["obstacles"]
+    if info["obstacles"] is not info["truth"]["obstacles"]:
+        seen = present(info["obstacles"])
         for p, r in zip(seen["pos"], seen["radius"], strict=True):
             ax.add_patch(Circle((p[a], p[b]), r, fill=False, ls="--", ec="tab:orange", lw=1))
     x = info["auv_state"]

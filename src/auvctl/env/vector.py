@@ -77,6 +77,20 @@ class _Batch:
             self.core.refresh()
         return self.core.observe(), reward, term, trunc, final_obs, final_info
 
+    def step_next(
+        self, actions: np.ndarray, pending: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """gymnasium's NEXT_STEP autoreset: slots that ended at the previous step
+        (``pending``) are reset now, their actions ignored (reward 0, not done)."""
+        reward, term, trunc = self.core.step(np.asarray(actions, dtype=np.float64))
+        reward, term, trunc = reward.copy(), term.copy(), trunc.copy()
+        if pending.any():
+            for i in np.flatnonzero(pending):
+                self._reset_slot(int(i), None)
+            self.core.refresh()
+            reward[pending], term[pending], trunc[pending] = 0.0, False, False
+        return self.core.observe(), reward, term, trunc
+
     def infos(self) -> dict[str, Any]:
         c, ob, pc = self.core, self.core.obstacles, self.core.perception
         # the obstacles the vehicles perceive (sonar tracks, or the truth)
@@ -115,19 +129,33 @@ class _Batch:
 
 
 class AUVAvoidVectorEnv(VectorEnv):
-    """N environments stepped in one call (gymnasium VectorEnv, ``SAME_STEP`` autoreset).
+    """N environments stepped in one call (gymnasium VectorEnv).
 
+    ``autoreset_mode``: ``"next_step"`` (default, gymnasium's own default: a finished slot
+    returns its final observation, and the next ``step`` resets it, ignoring its action)
+    or ``"same_step"`` (the reset happens in the same step; the final observation and info
+    are in ``final_obs`` / ``final_info`` with the masks ``_final_obs`` / ``_final_info``).
     ``infos`` hold arrays over the N slots (outcome names, reward terms, AUV states, goals,
-    obstacle positions/velocities/radii, currents), and for slots that finished this step
-    ``final_obs`` / ``final_info`` with the masks ``_final_obs`` / ``_final_info``.
+    obstacle positions/velocities/radii, currents).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
-        "autoreset_mode": AutoresetMode.SAME_STEP,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": [],
     }
 
-    def __init__(self, num_envs: int = 8, config: EnvConfig | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int = 8,
+        config: EnvConfig | None = None,
+        autoreset_mode: str | AutoresetMode = "next_step",
+        **kwargs: Any,
+    ) -> None:
+        modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+        mode = modes.get(str(autoreset_mode).lower(), autoreset_mode)
+        if mode not in modes.values():
+            raise ValueError(f"autoreset_mode {autoreset_mode!r}: use next_step or same_step")
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.config = config if config is not None else make_config(**kwargs)
         self._batch = _Batch(self.config, num_envs)
         self.num_envs = num_envs
@@ -135,6 +163,7 @@ class AUVAvoidVectorEnv(VectorEnv):
         self.single_action_space = ACTION_SPACE
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self._pending = np.zeros(num_envs, dtype=bool)
 
     @property
     def core(self) -> AUVAvoidCore:
@@ -144,11 +173,16 @@ class AUVAvoidVectorEnv(VectorEnv):
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         self._batch.reset(seed)
+        self._pending[:] = False
         return self.core.observe(), self._batch.infos()
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP:
+            obs, rew, term, trunc = self._batch.step_next(actions, self._pending)
+            self._pending = term | trunc
+            return obs, rew, term, trunc, self._batch.infos()
         obs, rew, term, trunc, final_obs, final_info = self._batch.step(actions)
         infos = self._batch.infos()
         if final_obs is not None and final_info is not None:
