@@ -37,6 +37,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "pick one training run by the fixed rule; copy its policy and all curves to models/",
         "auvctl.evaluation.ship:register",
     ),
+    "export": (
+        "write a learned policy as an ONNX graph, checked with onnxruntime",
+        "auvctl.hdao.onnx_export:register",
+    ),
     "models": (
         "list the shipped weights: seeds, training steps and time, selection",
         "auvctl.commands.models:register",
