@@ -25,6 +25,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "regenerate tables and figures from a compare folder",
         "auvctl.evaluation.cli:register_report",
     ),
+    "leaderboard": (
+        "rank your compare runs with the committed methods, on the same episodes",
+        "auvctl.evaluation.leaderboard:register",
+    ),
     "robustness": (
         "every method under graded faults and sensing: degradation tables and figures",
         "auvctl.evaluation.cli:register_robustness",

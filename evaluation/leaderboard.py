@@ -1,0 +1,175 @@
+"""``auvctl leaderboard BASE RUN...``: a user's compare runs ranked with the committed
+methods, on the same episodes.
+
+A submission is a compare folder (``episodes.csv`` and ``run.json``; docs/evaluation.md,
+"Leaderboard"). It joins only where it ran the very episodes of ``BASE``: the same base
+seed and runs, the same scenarios to the last parameter (condition included) and the same
+code fingerprint (the same auvctl sources, so the same plant and worlds); otherwise it is
+refused with one line naming what differs. Rows are verified as ``auvctl report``
+verifies them. Methods are ranked by Avoid % pooled over the scenarios (Wilson 95 %), then
+by mission time; each submitted method is tested against every base method on the
+paired episodes (exact McNemar).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvctl.errors import UserError
+from auvctl.evaluation import paper
+from auvctl.evaluation.report import load_episodes
+from auvctl.evaluation.stats import mcnemar_exact, wilson_interval
+
+#: what two compare folders must share to be ranked together (run.json keys)
+MUST_MATCH = ("base_seed", "runs", "scenarios", "code_fingerprint", "condition")
+COLUMNS = ("rank", "method", "source", "episodes", "avoid_pct", "avoid_lo", "avoid_hi",
+           "time_s_mean", "rud_tv_deg_mean", "min_dis_m_mean")  # fmt: skip
+ALPHA = 0.05
+
+
+def _meta(folder: Path) -> dict[str, Any]:
+    path = folder / "run.json"
+    if not path.exists():
+        raise UserError(f"{folder} is not a compare folder (no run.json); see docs/evaluation.md")
+    try:
+        return json.loads(path.read_text())
+    except ValueError:
+        raise UserError(f"{path} is not a run description written by compare") from None
+
+
+def check_same_episodes(base: Path, run: Path) -> None:
+    """UserError unless ``run`` played exactly ``base``'s episodes."""
+    a, b = _meta(base), _meta(run)
+    for key in MUST_MATCH:
+        if a.get(key) != b.get(key):
+            raise UserError(
+                f"{run} did not run the episodes of {base}: its {key} differs "
+                f"({_short(b.get(key))} against {_short(a.get(key))}); rerun it with "
+                f"`auvctl compare --seed {a.get('base_seed')} --runs {a.get('runs')}` "
+                "on the same auvctl"
+            )
+
+
+def _short(v: Any) -> str:
+    text = json.dumps(v, sort_keys=True) if isinstance(v, dict | list) else str(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _row(method: str, source: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    succ = [r for r in rows if r["success"]]
+    lo, hi = wilson_interval(len(succ), len(rows))
+
+    def mean(key: str) -> float:
+        v = [r[key] for r in succ if math.isfinite(r[key])]
+        return float(np.mean(v)) if v else math.nan
+
+    return {
+        "method": method, "source": source, "episodes": len(rows),
+        "avoid_pct": 100.0 * len(succ) / len(rows), "avoid_lo": 100.0 * lo,
+        "avoid_hi": 100.0 * hi, "time_s_mean": mean("time_s"),
+        "rud_tv_deg_mean": mean("rud_tv_deg"), "min_dis_m_mean": mean("min_dis_m"),
+    }  # fmt: skip
+
+
+def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
+    """(ranked rows, paired tests of every submitted method against every base method)."""
+    by_method: dict[str, tuple[str, list[dict[str, Any]]]] = {}
+    base_rows = load_episodes(base)
+    for r in base_rows:
+        by_method.setdefault(r["method"], (str(base), []))[1].append(r)
+    mine: list[str] = []
+    for run in runs:
+        check_same_episodes(base, run)
+        for r in load_episodes(run):
+            m = r["method"]
+            if m in by_method and by_method[m][0] != str(run):
+                raise UserError(
+                    f"{run}: method {m!r} is already on the board (from {by_method[m][0]}); "
+                    "give yours another name"
+                )
+            if m not in by_method:
+                mine.append(m)
+            by_method.setdefault(m, (str(run), []))[1].append(r)
+    table = [_row(m, src, rows) for m, (src, rows) in by_method.items()]
+    table.sort(key=lambda t: (-t["avoid_pct"], t["time_s_mean"] if math.isfinite(
+        t["time_s_mean"]) else math.inf))  # fmt: skip
+    for i, t in enumerate(table, 1):
+        t["rank"] = i
+    succ = {m: {(r["scenario"], r["run"]): bool(r["success"]) for r in rows}
+            for m, (_, rows) in by_method.items()}  # fmt: skip
+    base_methods = [m for m in by_method if m not in mine]
+    tests = []
+    for m in mine:
+        for ref in base_methods:
+            keys = sorted(set(succ[m]) & set(succ[ref]))
+            a = np.array([succ[m][k] for k in keys])
+            b = np.array([succ[ref][k] for k in keys])
+            diff = 100.0 * (a.mean() - b.mean())
+            tests.append(
+                {"method": m, "against": ref, "n": len(keys), "diff_pct": diff,
+                 "p": mcnemar_exact(a, b)}
+            )  # fmt: skip
+    return table, tests
+
+
+def write(out: Path, table: list[dict], tests: list[dict], base: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "leaderboard.csv").open("w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(COLUMNS)
+        for t in table:
+            w.writerow([f"{t[c]:.4g}" if isinstance(t[c], float) else t[c] for c in COLUMNS])
+    meta = _meta(base)
+    md = ["# Leaderboard", "",
+          f"On the episodes of `{base}`: base seed {meta.get('base_seed')}, "
+          f"{meta.get('runs')} runs per scenario, condition {meta.get('condition', 'nominal')}. "
+          "Avoid % pooled over the scenarios [Wilson 95 %]; time, rudder and clearance are "
+          "means over successful runs.", "",
+          "| rank | method | from | episodes | Avoid % | time s | rudder deg | clearance m |",
+          "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for t in table:
+        md.append(
+            f"| {t['rank']} | {paper.LABELS.get(t['method'], t['method'])} | `{t['source']}` | "
+            f"{t['episodes']} | {t['avoid_pct']:.1f} [{t['avoid_lo']:.1f}, {t['avoid_hi']:.1f}] "
+            f"| {_num(t['time_s_mean'], 1)} | {_num(t['rud_tv_deg_mean'], 0)} | "
+            f"{_num(t['min_dis_m_mean'], 2)} |"
+        )
+    if tests:
+        md += ["", "Submitted methods against every base method on the paired episodes "
+               f"(exact McNemar; `*` p < {ALPHA}):", "",
+               "| method | against | pairs | success difference (points) | p |",
+               "|---|---|---|---|---|"]  # fmt: skip
+        for s in tests:
+            star = "*" if s["p"] < ALPHA else ""
+            md.append(f"| {s['method']} | {paper.LABELS.get(s['against'], s['against'])} | "
+                      f"{s['n']} | {s['diff_pct']:+.1f}{star} | {s['p']:.3g} |")  # fmt: skip
+    (out / "leaderboard.md").write_text("\n".join(md) + "\n")
+
+
+def _num(v: float, digits: int) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("base", help="the compare folder to rank against (e.g. results)")
+    sp.add_argument("runs", nargs="+", help="your compare folders (same seed, runs, auvctl)")
+    sp.add_argument("--out", default="runs/leaderboard", help="where the tables go")
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    base, runs = Path(args.base), [Path(r) for r in args.runs]
+    table, tests = leaderboard(base, runs)
+    write(Path(args.out), table, tests, base)
+    top = table[0]
+    print(f"leaderboard: {len(table)} methods, first {top['method']} "
+          f"({top['avoid_pct']:.1f} %); {args.out}/leaderboard.md")  # fmt: skip
+    return 0
