@@ -71,6 +71,8 @@ results: setup
 	done
 	$(VENV)/bin/auvctl plot curves $(foreach m,$(PPO_FAMILY),models/$(m)/curves/seed*) \
 	  --out results/fig5_curves_ppo_family.png
+	$(VENV)/bin/auvctl show results --method hdao --scenario high-speed --run 0 \
+	  --out results/episode_hdao_high_speed.gif
 	$(VENV)/bin/auvctl report results --readme README.md
 
 bench: setup

@@ -25,6 +25,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "regenerate tables and figures from a compare folder",
         "auvctl.evaluation.cli:register_report",
     ),
+    "show": (
+        "replay one compare episode from its seed as a GIF or MP4",
+        "auvctl.evaluation.show:register",
+    ),
     "leaderboard": (
         "rank your compare runs with the committed methods, on the same episodes",
         "auvctl.evaluation.leaderboard:register",
