@@ -216,6 +216,12 @@ def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace
         metavar="FILE",
         help="also copy reproduction.md between FILE's reproduction markers (README.md)",
     )
+    sp.add_argument(
+        "--html",
+        action="store_true",
+        help="also an interactive 3-D view of the saved trajectories (trajectories_3d.html; "
+        "needs plotly: pip install 'auvctl[html]')",
+    )
     return run_report_cli
 
 
@@ -227,6 +233,10 @@ def run_report_cli(args: argparse.Namespace) -> int:
         raise UserError(f"{folder} is not a folder written by auvctl compare")
     res = write_report(folder)
     print(f"report: regenerated tables and figures in {folder}")
+    if args.html:
+        from auvctl.evaluation.html3d import write_html
+
+        print(f"report: 3-D view in {write_html(folder)}")
     if args.readme:
         from auvctl.evaluation.reproduction import update_readme
 

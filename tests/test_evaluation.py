@@ -337,3 +337,15 @@ def test_a_cell_without_successes_prints_dashes():
     r = {"collisions": 3, "avoid_pct": 0.0, "avoid_lo": 0.0, "avoid_hi": 56.0,
          "time_s_mean": nan, "min_dis_m_mean": nan, "rud_tv_deg_mean": nan}  # fmt: skip
     assert _md_cell(r) == "0 [0, 56] / - / - / -"
+
+
+def test_report_html_3d_view(tmp_path):
+    pytest.importorskip("plotly")
+    from auvctl.cli import main
+
+    out = tmp_path / "h"
+    assert main(["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
+                 "--no-progress", "--out", str(out)]) == 0  # fmt: skip
+    assert main(["report", str(out), "--html"]) == 0
+    html = (out / "trajectories_3d.html").read_text()
+    assert "plotly" in html and "APF" in html
