@@ -43,6 +43,12 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
     )
     sp.add_argument("--executor", default="process", help="process (default) or ray")
     sp.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --executor ray: an existing Ray cluster (host:port; default $RAY_ADDRESS, "
+        "else a private local instance with --workers CPUs)",
+    )
+    sp.add_argument(
         "--resume",
         action="store_true",
         help="require an existing run in --out (resuming is automatic anyway)",
@@ -124,6 +130,7 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         out=Path(args.out),
         workers=args.workers,
         executor=args.executor,
+        ray_address=args.ray_address,
         resume=args.resume,
         trajectory_runs=args.trajectories,
         progress=not args.no_progress,

@@ -55,6 +55,7 @@ class CompareSettings:
     out: Path = Path("runs/latest")
     workers: int = 0  # 0: one per core
     executor: str = "process"
+    ray_address: str | None = None  # an existing Ray cluster (else $RAY_ADDRESS, else local)
     resume: bool = False
     trajectory_runs: int = 3  # runs per (method, scenario) whose trajectories are saved
     progress: bool = True
@@ -165,7 +166,7 @@ class _Progress:
 
 
 def _executor(
-    kind: str, workers: int
+    kind: str, workers: int, ray_address: str | None = None
 ) -> tuple[Callable[[list[EpisodeTask]], Iterable[EpisodeResult]], Callable[[], None]]:
     """(map-as-completed function, shutdown) for the chosen executor."""
     if workers == 1 and kind == "process":
@@ -191,8 +192,15 @@ def _executor(
         except ImportError:
             raise UserError("--executor ray needs Ray: pip install 'auvctl[ray]'") from None
         started = False
+        address = ray_address or os.environ.get("RAY_ADDRESS")
         if not ray.is_initialized():
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            try:
+                if address:  # a cluster: its resources, not --workers
+                    ray.init(address=address, log_to_driver=False)
+                else:  # a private local instance
+                    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise UserError(f"--executor ray: cannot start or reach Ray ({exc})") from None
             started = True
         remote = ray.remote(run_episode)
 
@@ -402,7 +410,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
         log(f"resuming: {len(done_keys)} episodes already in {ep_path}, {len(tasks)} to run")
     ep_app, tm_app = Appender(ep_path, EPISODE_COLUMNS), Appender(tm_path, TIMING_COLUMNS)
     prog = _Progress(len(tasks), s.progress)
-    run, shutdown = _executor(s.executor, workers)
+    run, shutdown = _executor(s.executor, workers, s.ray_address)
     t0 = time.time()
     n_done = 0
     try:
