@@ -9,6 +9,7 @@ every seed at its last checkpoint; the same command resumes them all.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -119,7 +120,14 @@ def run_ray(jobs: list[tuple[int, list[str]]], log: Callable[[str], None]) -> di
         raise UserError("--executor ray needs Ray: pip install 'auvctl[ray]'") from None
     started = not ray.is_initialized()
     if started:
-        ray.init(include_dashboard=False, log_to_driver=False)
+        address = os.environ.get("RAY_ADDRESS")
+        try:
+            if address:  # a cluster: connect, with its resources and settings
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(include_dashboard=False, log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise UserError(f"--executor ray: cannot start or reach Ray ({exc})") from None
     try:
         remote = ray.remote(num_cpus=1)(_ray_job)
         refs = {remote.remote(cmd): seed for seed, cmd in jobs}
