@@ -71,3 +71,31 @@ def test_regular_install_imports_subpackages(tmp_path):
 
 def test_py_typed_is_shipped():
     assert (ROOT / "src" / "auvctl" / "py.typed").exists()
+
+
+NO_TORCH = """
+import importlib.abc, sys
+
+class Absent(importlib.abc.MetaPathFinder):  # as if the train extra were not installed
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("torch", "stable_baselines3"):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+sys.meta_path.insert(0, Absent())
+from auvctl.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_compare_runs_without_the_train_extra(tmp_path):
+    args = ["compare", "--methods", "apf,hdao,ppo,capf-td3", "--scenarios", "static", "--runs",
+            "1", "--workers", "1", "--trajectories", "0", "--no-progress"]  # fmt: skip
+    args += ["--out", str(tmp_path / "o")]
+    p = subprocess.run([sys.executable, "-c", NO_TORCH, *args], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=300)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "4 episodes run" in p.stdout
+    p = subprocess.run([sys.executable, "-c", NO_TORCH, "train", "ppo", "--steps", "10"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=120)  # fmt: skip
+    assert p.returncode == 2 and "pip install 'auvctl[train]'" in p.stderr
+    assert "Traceback" not in p.stderr

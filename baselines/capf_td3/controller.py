@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from auvctl.baselines.capf_td3.train import TD3Config
+from auvctl.baselines.capf_td3.config import TD3Config
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env, CorrectionLayer
 from auvctl.control.base import Controller
 from auvctl.training.checkpoint import CheckpointError

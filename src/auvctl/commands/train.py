@@ -94,9 +94,23 @@ def _scenarios(text: str) -> tuple[str, ...]:
     return scen
 
 
+def trainer_module(method: str) -> Any:
+    """The module with ``method``'s ``default_config`` and ``TRAINER`` (needs the ``train``
+    extra: torch and stable-baselines3)."""
+    try:
+        return importlib.import_module(TRAINERS[method])
+    except ImportError as exc:
+        if exc.name and exc.name.split(".")[0] in ("torch", "stable_baselines3"):
+            raise UserError(
+                f"auvctl train needs {exc.name.split('.')[0]}: pip install 'auvctl[train]' "
+                "(make setup installs it)"
+            ) from None
+        raise
+
+
 def _config(args: argparse.Namespace, seed: int, scen: tuple[str, ...]) -> Any:
     """The method's configuration with ``--set`` (a bad setting is one line)."""
-    default = importlib.import_module(TRAINERS[args.method]).default_config(args.method)
+    default = trainer_module(args.method).default_config(args.method)
     try:
         return configure(default, seed, scen, args.steps, parse_sets(args.set))
     except (TypeError, ValueError) as exc:
@@ -106,7 +120,7 @@ def _config(args: argparse.Namespace, seed: int, scen: tuple[str, ...]) -> Any:
 def _build(args: argparse.Namespace, seed: int, scen: tuple[str, ...], out: Path) -> Any:
     """The method's trainer (its configuration checked first)."""
     cfg = _config(args, seed, scen)
-    trainer_cls = importlib.import_module(TRAINERS[args.method]).TRAINER
+    trainer_cls = trainer_module(args.method).TRAINER
     try:
         return trainer_cls(cfg, out, lambda m: sys.stderr.write(m + "\n"))
     except (TypeError, ValueError) as exc:  # a setting of the wrong type or range
