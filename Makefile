@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean
+.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean python-versions
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
@@ -19,6 +19,7 @@ help:
 	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
 	@echo "make bench     print performance figures"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
+	@echo "make python-versions  the train-free install on other Pythons (PYTHONS=...)"
 
 setup: $(STAMP)
 
@@ -51,6 +52,11 @@ heldout: setup
 	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $(HELDOUT_SEED) \
 	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
 	done
+
+# the train-free install on other Pythons, checked against .venv's episodes
+PYTHONS ?= python3.12 python3.13
+python-versions: setup
+	for py in $(PYTHONS); do scripts/check_python.sh $$py || exit 1; done
 
 # the robustness tier (docs/robustness.md): every built-in sweep, every method
 ROBUSTNESS_OUT ?= runs/robustness
