@@ -25,8 +25,12 @@ def test_compare_on_a_ray_cluster_is_byte_identical(tmp_path):
         base = [sys.executable, "-m", "auvctl.cli", "compare", "--methods", "apf", "--scenarios",
                 "static", "--runs", "3", "--trajectories", "0", "--no-progress"]  # fmt: skip
         subprocess.run([*base, "--out", str(tmp_path / "pool")], check=True, timeout=300)
-        subprocess.run([*base, "--executor", "ray", "--ray-address", f"127.0.0.1:{PORT}",
-                        "--out", str(tmp_path / "cluster")], check=True, timeout=300)  # fmt: skip
+        p = subprocess.run([*base, "--executor", "ray", "--ray-address", f"127.0.0.1:{PORT}",
+                            "--out", str(tmp_path / "cluster")], capture_output=True,
+                           text=True, timeout=300)  # fmt: skip
+        if "cannot start or reach Ray" in p.stderr:  # e.g. a head that advertises an
+            pytest.skip(p.stderr.strip().splitlines()[-1])  # address this host cannot reach
+        assert p.returncode == 0, p.stderr[-2000:]
         a = (tmp_path / "pool" / "episodes.csv").read_bytes()
         b = (tmp_path / "cluster" / "episodes.csv").read_bytes()
         assert a == b
