@@ -338,3 +338,9 @@ def test_render_modes():
 
     with pytest.raises(ValueError, match="render_mode 'ansi'"):
         AUVAvoidEnv(render_mode="ansi")
+
+
+def test_risk_config_as_a_dict_as_a_policy_sidecar_gives_it():
+    cfg = make_config("static", risk_config={"dcpa_range": 7.0, "cti": {"k1": 0.4}})
+    assert cfg.risk_config.dcpa_range == 7.0 and cfg.risk_config.cti.k1 == 0.4
+    assert cfg.risk_config.cti.k2 == 0.1  # the rest as default

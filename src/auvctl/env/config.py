@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from auvctl.risk import RISK_TERMS, RiskConfig
+from auvctl.risk import RISK_TERMS, CTIParams, RiskConfig
 from auvctl.world.currents import CurrentSpec
 from auvctl.world.scenarios import Scenario, get_scenario
 
@@ -83,7 +83,7 @@ def make_config(
     current: str | CurrentSpec | None = None,
     reward: RewardConfig | dict[str, Any] | None = None,
     observation: ObservationConfig | dict[str, Any] | None = None,
-    risk_config: RiskConfig | None = None,
+    risk_config: RiskConfig | dict[str, Any] | None = None,
     **scenario_overrides: Any,
 ) -> EnvConfig:
     """Build an :class:`EnvConfig` from the environment's keyword arguments."""
@@ -98,6 +98,11 @@ def make_config(
         reward = RewardConfig(**reward)
     if isinstance(observation, dict):
         observation = ObservationConfig(**observation)
+    if isinstance(risk_config, dict):  # e.g. from a policy's sidecar (JSON)
+        rc = dict(risk_config)
+        if isinstance(rc.get("cti"), dict):
+            rc["cti"] = CTIParams(**rc["cti"])
+        risk_config = RiskConfig(**rc)
     return EnvConfig(
         scenario=sc,
         risk=risk,
