@@ -27,9 +27,12 @@ def test_the_nominal_plant_vector_is_the_nominal_model(model):
 
 def test_the_inverse_is_an_inverse():
     a = np.random.default_rng(0).normal(size=(6, 6)) + 6 * np.eye(6)
-    assert np.allclose(np.array(mm.inverse(a.tolist())) @ a, np.eye(6), atol=1e-12)
-    with pytest.raises(ValueError, match="singular"):
-        mm.inverse([[1.0, 2.0], [2.0, 4.0]])
+    from auvctl.numerics import identity, solve
+
+    inv = np.array(solve(a.tolist(), identity(6))[0])
+    assert np.allclose(inv @ a, np.eye(6), atol=1e-12)
+    with pytest.raises(ArithmeticError, match="singular"):
+        solve([[1.0, 2.0], [2.0, 4.0]], identity(2))
 
 
 def test_draws_stay_within_the_level(model):

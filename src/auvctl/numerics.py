@@ -56,3 +56,34 @@ def _libm(fn):  # type: ignore[no-untyped-def]
 
 exp = _libm(math.exp)
 tanh = _libm(math.tanh)
+
+
+Mat = list[list[float]]
+
+
+def identity(n: int) -> Mat:
+    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+
+
+def solve(a: Mat, b: Mat) -> tuple[Mat, int]:
+    """X with A X = B (Gauss-Jordan, partial pivoting) and e with 2^(e-1) <= |det A| < 2^e
+    (exact: the pivots' mantissas are multiplied and renormalised, exponents summed)."""
+    n, m = len(a), len(b[0])
+    aug = [list(ra) + list(rb) for ra, rb in zip(a, b, strict=True)]
+    mant, exp2 = 1.0, 0
+    for k in range(n):
+        p = max(range(k, n), key=lambda i: abs(aug[i][k]))
+        if aug[p][k] == 0.0:
+            raise ArithmeticError("singular matrix")
+        aug[k], aug[p] = aug[p], aug[k]
+        piv = aug[k][k]
+        pm, pe = math.frexp(abs(piv))
+        mant, me = math.frexp(mant * pm)
+        exp2 += pe + me
+        row_k = [v / piv for v in aug[k]]
+        aug[k] = row_k
+        for i in range(n):
+            if i != k and aug[i][k] != 0.0:
+                f = aug[i][k]
+                aug[i] = [v - f * w for v, w in zip(aug[i], row_k, strict=True)]
+    return [row[n : n + m] for row in aug], exp2

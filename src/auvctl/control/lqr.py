@@ -24,15 +24,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-Mat = list[list[float]]
+from auvctl.numerics import Mat, identity
+from auvctl.numerics import solve as _solve
 
 
 def _mat(a: np.ndarray | Sequence[Sequence[float]]) -> Mat:
     return [[float(v) for v in row] for row in np.atleast_2d(np.asarray(a, dtype=np.float64))]
 
 
-def _eye(n: int) -> Mat:
-    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+_eye = identity
 
 
 def _t(a: Mat) -> Mat:
@@ -63,30 +63,6 @@ def _scale(a: Mat, s: float) -> Mat:
 
 def _norm1(a: Mat) -> float:
     return max(sum(abs(r[j]) for r in a) for j in range(len(a[0])))
-
-
-def _solve(a: Mat, b: Mat) -> tuple[Mat, int]:
-    """X with A X = B (Gauss-Jordan, partial pivoting) and e with 2^(e-1) <= |det A| < 2^e
-    (exact: the pivots' mantissas are multiplied and renormalised, exponents summed)."""
-    n, m = len(a), len(b[0])
-    aug = [list(ra) + list(rb) for ra, rb in zip(a, b, strict=True)]
-    mant, exp2 = 1.0, 0
-    for k in range(n):
-        p = max(range(k, n), key=lambda i: abs(aug[i][k]))
-        if aug[p][k] == 0.0:
-            raise ArithmeticError("singular matrix in the Riccati solver")
-        aug[k], aug[p] = aug[p], aug[k]
-        piv = aug[k][k]
-        pm, pe = math.frexp(abs(piv))
-        mant, me = math.frexp(mant * pm)
-        exp2 += pe + me
-        row_k = [v / piv for v in aug[k]]
-        aug[k] = row_k
-        for i in range(n):
-            if i != k and aug[i][k] != 0.0:
-                f = aug[i][k]
-                aug[i] = [v - f * w for v, w in zip(aug[i], row_k, strict=True)]
-    return [row[n : n + m] for row in aug], exp2
 
 
 def _inv(a: Mat) -> tuple[Mat, int]:

@@ -154,20 +154,17 @@ def cti_scalar(rho, beta, alpha, k1, k2, k3, rho_safe, rho_max, continuous):  # 
 
 
 @njit(cache=True)
+def cti_of(rho, beta, alpha, fp, continuous):  # type: ignore[no-untyped-def]
+    """:func:`cti_scalar` with the coefficients of the float parameter vector ``fp``."""
+    k1, k2, k3 = fp[L.FP_K1], fp[L.FP_K2], fp[L.FP_K3]
+    return cti_scalar(rho, beta, alpha, k1, k2, k3, fp[L.FP_RHO_SAFE], fp[L.FP_RHO_MAX], continuous)
+
+
+@njit(cache=True)
 def risk_scalar(rid, clearance, beta, alpha, dcpa, tcpa, fp, cont):  # type: ignore[no-untyped-def]
     """Scalar twin of the risk terms of :data:`auvctl.risk.RISK_TERMS` (by id)."""
     if rid == 0:
-        return cti_scalar(
-            clearance,
-            beta,
-            alpha,
-            fp[L.FP_K1],
-            fp[L.FP_K2],
-            fp[L.FP_K3],
-            fp[L.FP_RHO_SAFE],
-            fp[L.FP_RHO_MAX],
-            cont,
-        )
+        return cti_of(clearance, beta, alpha, fp, cont)
     approaching = tcpa >= 0.0 and tcpa <= fp[L.FP_TCPA_HORIZON]
     if rid == 1:
         if not approaching:
@@ -194,17 +191,7 @@ def assess(i, clearance, g, fp, ip, risk):  # type: ignore[no-untyped-def]
         dcpa, tcpa, rdv = closest_approach(g, j)
         beta, alpha = g[j, G_BETA], g[j, G_ALPHA]
         rk = risk_scalar(rid, c, beta, alpha, dcpa, tcpa, fp, cont)
-        ck = cti_scalar(
-            c,
-            beta,
-            alpha,
-            fp[L.FP_K1],
-            fp[L.FP_K2],
-            fp[L.FP_K3],
-            fp[L.FP_RHO_SAFE],
-            fp[L.FP_RHO_MAX],
-            True,
-        )
+        ck = cti_of(c, beta, alpha, fp, True)
         if ck > cmax:
             cmax = ck
         risk[i, j] = rk

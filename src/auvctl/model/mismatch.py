@@ -18,7 +18,7 @@ and offsets, drawn per episode by :func:`draw_plant` at a relative ``level``:
 * ``d_zg``: centre-of-gravity offset below the centre of buoyancy, a share of ``z_G``.
 
 Each factor is ``1 + U(-level, level)``, each offset ``U(-level, level)`` times its
-reference.  The inverse mass matrix is computed here, by a fixed-order Gauss-Jordan
+reference.  The inverse mass matrix is computed here, by the fixed-order Gauss-Jordan
 elimination in Python floats (no LAPACK, whose kernels round differently on different
 CPUs).  Reasons for the groups and levels: docs/scenarios.md.
 """
@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from auvctl.model.parameters import Parameters
+from auvctl.numerics import identity, solve
 
 #: the plant vector after the row-major 6 x 6 inverse mass matrix
 PLANT_FACTORS = ("k_added", "k_damp", "k_lift", "k_fin", "k_mass", "d_buoyancy", "d_zg")
@@ -63,26 +64,6 @@ GROUPS: dict[int, tuple[str, ...]] = {
 GROUP_OF = {name: k for k, names in GROUPS.items() for name in names}
 
 
-def inverse(a: list[list[float]]) -> list[list[float]]:
-    """Inverse of a small square matrix by Gauss-Jordan elimination with partial
-    pivoting, in a fixed order of exactly rounded float operations."""
-    n = len(a)
-    m = [list(map(float, row)) + [1.0 if i == j else 0.0 for j in range(n)]
-         for i, row in enumerate(a)]  # fmt: skip
-    for c in range(n):
-        p = max(range(c, n), key=lambda r: abs(m[r][c]))
-        if m[p][c] == 0.0:
-            raise ValueError("singular mass matrix")
-        m[c], m[p] = m[p], m[c]
-        piv = m[c][c]
-        m[c] = [v / piv for v in m[c]]
-        for r in range(n):
-            if r != c and m[r][c] != 0.0:
-                f = m[r][c]
-                m[r] = [v - f * w for v, w in zip(m[r], m[c], strict=True)]
-    return [row[n:] for row in m]
-
-
 def plant_vector(params: Parameters, factors: dict[int, float]) -> np.ndarray:
     """The plant vector for the given factors and offsets (slot -> value; others nominal)."""
     from auvctl.model.remus100 import mass_matrices
@@ -98,7 +79,7 @@ def plant_vector(params: Parameters, factors: dict[int, float]) -> np.ndarray:
     p["z_G"] += theta[D_ZG]
     m_rb, m_a = mass_matrices(p)  # type: ignore[arg-type]
     m_total = (m_rb + theta[K_ADDED] * m_a).tolist()
-    theta[:N_MINV] = np.array(inverse(m_total)).ravel()
+    theta[:N_MINV] = np.array(solve(m_total, identity(6))[0]).ravel()
     return theta
 
 

@@ -62,15 +62,15 @@ def turning_circle(
 def fit_circle(x: np.ndarray, y: np.ndarray) -> float:
     """Radius (m) of the least-squares circle through the points (Kasa's algebraic fit:
     x^2 + y^2 = a x + b y + c), solved by a fixed-order elimination (no LAPACK)."""
-    from auvctl.model.mismatch import inverse
+    from auvctl.numerics import identity, solve
 
     cols = [np.asarray(x, float).tolist(), np.asarray(y, float).tolist(), [1.0] * len(x)]
     rhs = [xi * xi + yi * yi for xi, yi in zip(cols[0], cols[1], strict=True)]
     ata = [[math.fsum(p * q for p, q in zip(ci, cj, strict=True)) for cj in cols] for ci in cols]
     atb = [math.fsum(p * q for p, q in zip(ci, rhs, strict=True)) for ci in cols]
     try:
-        inv = inverse(ata)
-    except ValueError:  # a straight track
+        inv = solve(ata, identity(3))[0]
+    except ArithmeticError:  # a straight track
         return math.inf
     a, b, c = (math.fsum(inv[i][k] * atb[k] for k in range(3)) for i in range(3))
     return math.sqrt(c + 0.25 * (a * a + b * b))
