@@ -18,9 +18,9 @@ and offsets, drawn per episode by :func:`draw_plant` at a relative ``level``:
 * ``d_zg``: centre-of-gravity offset below the centre of buoyancy, a share of ``z_G``.
 
 Each factor is ``1 + U(-level, level)``, each offset ``U(-level, level)`` times its
-reference.  The inverse mass matrix is computed here by :func:`auvctl.numerics.solve`, a fixed-order Gauss-Jordan
-elimination in Python floats (no LAPACK, whose kernels round differently on different
-CPUs).  Reasons for the groups and levels: docs/scenarios.md.
+reference.  The inverse mass matrix is computed here by :func:`auvctl.numerics.solve`,
+a fixed-order Gauss-Jordan elimination in Python floats (no LAPACK, whose kernels round
+differently on different CPUs).  Reasons for the groups and levels: docs/scenarios.md.
 """
 
 from __future__ import annotations
