@@ -15,7 +15,7 @@ help:
 	@echo "make test-all  also the slow tests"
 	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
 	@echo "make heldout   every method under held-out conditions into runs/heldout (~15 min)"
-	@echo "make robustness every method under graded faults and sensing into runs/robustness"
+	@echo "make robustness every method under graded faults and sensing into results/robustness"
 	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
 	@echo "make bench     print performance figures"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
@@ -59,7 +59,7 @@ python-versions: setup
 	for py in $(PYTHONS); do scripts/check_python.sh $$py || exit 1; done
 
 # the robustness tier (docs/robustness.md): every built-in sweep, every method
-ROBUSTNESS_OUT ?= runs/robustness
+ROBUSTNESS_OUT ?= results/robustness
 robustness: setup
 	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT)
 

@@ -297,6 +297,48 @@ def test_results_from_other_code_never_mix(tmp_path, monkeypatch):
         _compare(tmp_path / "k", runs=1, scenarios=("static",))
 
 
+_PROBE = """
+import importlib, json, sys
+from pathlib import Path
+from auvctl.evaluation.registry import resolve
+from auvctl.evaluation.runner import EpisodeTask, run_episode
+from auvctl.world.scenarios import get_scenario
+sc = get_scenario("low-speed").with_overrides(time_limit=2.0)
+for m in ("apf", "rmpc", "capf-td3", "ppo", "hdao"):
+    run_episode(EpisodeTask(resolve(m), sc, 0, 1))
+roots = [(n, Path(p).resolve()) for n in ("auvctl.baselines", "auvctl.hdao",
+         "auvctl.evaluation", "auvctl") for p in importlib.import_module(n).__path__]
+seen = set()
+for mod in list(sys.modules.values()):
+    f = getattr(mod, "__file__", None)
+    for n, r in roots if f else ():
+        if Path(f).resolve().is_relative_to(r):
+            seen.add(n + "/" + Path(f).resolve().relative_to(r).as_posix())
+            break
+print(json.dumps(sorted(seen)))
+"""
+
+
+def test_the_code_fingerprint_covers_every_module_an_episode_imports():
+    """A module outside the fingerprint (compare.NOT_IN_EPISODES) is never imported by
+    an episode of any kind of method, and every entry names a file that exists."""
+    import importlib
+    import json
+    from pathlib import Path
+
+    from auvctl.evaluation.compare import NOT_IN_EPISODES
+
+    out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
+                         check=True, timeout=600).stdout  # fmt: skip
+    seen = json.loads(out.splitlines()[-1])
+    assert "auvctl.evaluation/runner.py" in seen and "auvctl/env/engine.py" in seen
+    assert [m for m in seen if m.startswith(NOT_IN_EPISODES)] == []
+    for key in NOT_IN_EPISODES:
+        pkg, _, rel = key.partition("/")
+        root = Path(importlib.import_module(pkg).__path__[0])
+        assert (root / rel).exists(), key
+
+
 def test_results_from_other_weights_are_never_mixed(tmp_path, monkeypatch):
     import dataclasses
 

@@ -47,7 +47,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "export": (
         "write a learned policy as an ONNX graph, checked with onnxruntime",
-        "auvctl.hdao.onnx_export:register",
+        "auvctl.evaluation.onnx_export:register",
     ),
     "models": (
         "list the shipped weights: seeds, training steps and time, selection",

@@ -1,7 +1,8 @@
 """``auvctl export METHOD --onnx FILE``: a trained policy as an ONNX graph.
 
-The graph holds the observation normalisation and the networks, written node by node
-from the verified policy file (``onnx.helper``: no torch, no tracing):
+The graph holds the observation normalisation (where the policy has one) and the
+networks, written node by node from the verified policy file (``onnx.helper``: no torch,
+no tracing):
 
 * flat ``ppo``: input ``obs`` (N, D) float32 -> output ``action`` (N, 3) in [-1, 1];
 * HDAO and its variants: inputs ``obs`` (N, D) and ``context`` (N, 6: the remaining
@@ -9,6 +10,13 @@ from the verified policy file (``onnx.helper``: no torch, no tracing):
   -> outputs ``action`` (N, 3, the low level) and ``high`` (N, 6: the high level's raw
   subgoal (3, before tanh) and mode logits (3)). The hierarchy's bookkeeping between
   calls (when to ask the high level, the subgoal target) stays on the host: docs/onnx.md.
+* ``capf-td3``: input ``obs`` (N, D + 3: the observation, then sin and cos of the C-APF
+  heading error and its pitch command over ``gamma_max``) -> output ``correction``
+  (N, 3) in [-1, 1] (heading, pitch and speed offsets). The potential field and the
+  autopilots around the actor are not networks and stay on the host.
+
+The kind of graph follows from the controller's networks (``net``; ``low`` and ``high``;
+``actor``), so this module imports no controller.
 
 Every export is checked with onnxruntime against the controller's own decision path on
 10,000 observations (max error <= 1e-5) before the file is written.
@@ -49,37 +57,73 @@ def _mlp_nodes(helper: Any, mlp: Any, x: str, prefix: str, inits: list) -> tuple
     return nodes, h
 
 
-def build_graph(ctrl: Any) -> Any:
-    """The ONNX model of a loaded :class:`~auvctl.hdao.policy.PolicyController`."""
-    from onnx import TensorProto, helper, numpy_helper
+def kind_of(ctrl: Any) -> str:
+    """``"flat"``, ``"hier"`` (HDAO's two levels) or ``"td3"``; UserError otherwise."""
+    if hasattr(ctrl, "norm") and hasattr(ctrl, "high") and hasattr(ctrl, "low"):
+        return "hier"
+    if hasattr(ctrl, "norm") and hasattr(ctrl, "net"):
+        return "flat"
+    if hasattr(ctrl, "actor") and hasattr(ctrl, "layer"):
+        return "td3"
+    raise UserError(
+        f"{getattr(ctrl, 'name', ctrl)} is not a learned policy "
+        "(export ppo, hdao, hdao-... or capf-td3)"
+    )
 
-    hier = hasattr(ctrl, "high")
+
+def _bounds(numpy_helper: Any, lo: float, hi: float, name: str) -> list:
+    return [numpy_helper.from_array(np.array(lo, np.float32), f"{name}.lo"),
+            numpy_helper.from_array(np.array(hi, np.float32), f"{name}.hi")]  # fmt: skip
+
+
+def _input_nodes(ctrl: Any, kind: str, helper: Any, inits: list) -> tuple[list, list, str]:
+    """Inputs and the normalisation nodes; returns (inputs, nodes, the networks' input)."""
+    from onnx import TensorProto, numpy_helper
+
+    if kind == "td3":
+        n = ctrl.actor.in_features
+        return [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", n])], [], "obs"
     norm, n = ctrl.norm, ctrl.norm.n
-    inits = [
-        numpy_helper.from_array(norm.mean, "rms.mean"),
-        numpy_helper.from_array(norm.inv, "rms.inv"),
-        numpy_helper.from_array(np.array(-norm.clip, np.float32), "clip.lo"),
-        numpy_helper.from_array(np.array(norm.clip, np.float32), "clip.hi"),
-        numpy_helper.from_array(np.array(-1.0, np.float32), "one.lo"),
-        numpy_helper.from_array(np.array(1.0, np.float32), "one.hi"),
-    ]
+    inits += [numpy_helper.from_array(norm.mean, "rms.mean"),
+              numpy_helper.from_array(norm.inv, "rms.inv")]  # fmt: skip
+    inits += _bounds(numpy_helper, -norm.clip, norm.clip, "clip")
     nodes = [
         helper.make_node("Sub", ["obs", "rms.mean"], ["centred"]),
         helper.make_node("Mul", ["centred", "rms.inv"], ["scaled"]),
         helper.make_node("Clip", ["scaled", "clip.lo", "clip.hi"], ["normalised"]),
     ]
     inputs = [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", n])]
-    low_in = "normalised"
-    if hier:
+    if kind == "hier":
         width = ctrl.low.in_features - n
         inputs.append(helper.make_tensor_value_info("context", TensorProto.FLOAT, ["N", width]))
         nodes.append(helper.make_node("Concat", ["normalised", "context"], ["low_in"], axis=1))
-        low_in = "low_in"
-    net = ctrl.low if hier else ctrl.net
-    more, h = _mlp_nodes(helper, net, low_in, "low" if hier else "policy", inits)
-    nodes += more + [helper.make_node("Clip", [h, "one.lo", "one.hi"], ["action"])]
-    outputs = [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["N", 3])]
-    if hier:
+        return inputs, nodes, "low_in"
+    return inputs, nodes, "normalised"
+
+
+#: per kind of graph: the controller's attribute holding the (first) network, its prefix
+_NETWORK = {"flat": ("net", "policy"), "hier": ("low", "low"), "td3": ("actor", "actor")}
+
+
+def build_graph(ctrl: Any) -> Any:
+    """The ONNX model of a loaded learned controller (:func:`kind_of` says which graph)."""
+    from onnx import TensorProto, helper, numpy_helper
+
+    kind = kind_of(ctrl)
+    inits: list = []
+    inputs, nodes, x = _input_nodes(ctrl, kind, helper, inits)
+    if kind != "td3":
+        inits += _bounds(numpy_helper, -1.0, 1.0, "one")
+    attr, prefix = _NETWORK[kind]
+    more, h = _mlp_nodes(helper, getattr(ctrl, attr), x, prefix, inits)
+    nodes += more
+    first = "correction" if kind == "td3" else "action"
+    if kind == "td3":  # the actor's own output layer: tanh
+        nodes.append(helper.make_node("Tanh", [h], [first]))
+    else:  # the PPO family's deterministic action: the mean, clipped to the action box
+        nodes.append(helper.make_node("Clip", [h, "one.lo", "one.hi"], [first]))
+    outputs = [helper.make_tensor_value_info(first, TensorProto.FLOAT, ["N", 3])]
+    if kind == "hier":
         more, h = _mlp_nodes(helper, ctrl.high, "normalised", "high", inits)
         nodes += more + [helper.make_node("Identity", [h], ["high"])]
         outputs.append(helper.make_tensor_value_info("high", TensorProto.FLOAT, ["N", 6]))
@@ -91,6 +135,8 @@ def build_graph(ctrl: Any) -> Any:
 
 def _reference(ctrl: Any, obs: np.ndarray, ctx: np.ndarray | None) -> list[np.ndarray]:
     """The controller's own networks on a batch (float32, as its decision path)."""
+    if kind_of(ctrl) == "td3":
+        return [ctrl.actor(obs)]
     norm = ctrl.norm
     z = np.clip((obs.astype(np.float32) - norm.mean) * norm.inv, -norm.clip, norm.clip)
     if ctx is None:
@@ -105,12 +151,16 @@ def check(ctrl: Any, model_bytes: bytes, seed: int = 0) -> dict[str, float]:
     import onnxruntime as ort
 
     rng = np.random.default_rng(seed)
-    norm = ctrl.norm
-    std = 1.0 / norm.inv
-    obs = (norm.mean + std * rng.normal(0.0, 1.5, (N_CHECK, norm.n))).astype(np.float32)
+    kind = kind_of(ctrl)
+    if kind == "td3":  # observations and the guidance's entries are O(1) by design
+        obs = rng.normal(0.0, 1.0, (N_CHECK, ctrl.actor.in_features)).astype(np.float32)
+    else:
+        norm = ctrl.norm
+        std = 1.0 / norm.inv
+        obs = (norm.mean + std * rng.normal(0.0, 1.5, (N_CHECK, norm.n))).astype(np.float32)
     feeds: dict[str, np.ndarray] = {"obs": obs}
     ctx = None
-    if hasattr(ctrl, "high"):
+    if kind == "hier":
         ctx = np.zeros((N_CHECK, ctrl.low.in_features - norm.n), np.float32)
         ctx[:, :3] = rng.uniform(-1.5, 1.5, (N_CHECK, 3))
         ctx[np.arange(N_CHECK), 3 + rng.integers(0, 3, N_CHECK)] = 1.0
@@ -133,7 +183,6 @@ def check(ctrl: Any, model_bytes: bytes, seed: int = 0) -> dict[str, float]:
 def export(method: str, weights: str | None, out: Path) -> dict[str, float]:
     """Load ``method``'s policy (shipped or ``weights``), build, check, write ``out``."""
     from auvctl.evaluation.registry import resolve
-    from auvctl.hdao.policy import PolicyController
 
     try:
         import onnx  # noqa: F401
@@ -144,8 +193,6 @@ def export(method: str, weights: str | None, out: Path) -> dict[str, float]:
         ) from None
     spec = resolve(method, {"weights": weights} if weights else None)
     ctrl = spec.make()
-    if not isinstance(ctrl, PolicyController):
-        raise UserError(f"{method} is not a policy of the PPO family (ppo, hdao, hdao-*)")
     model = build_graph(ctrl)
     data = model.SerializeToString()
     res = check(ctrl, data)
@@ -157,7 +204,7 @@ def export(method: str, weights: str | None, out: Path) -> dict[str, float]:
 
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
-    sp.add_argument("method", help="a learned method of the PPO family: ppo, hdao, hdao-...")
+    sp.add_argument("method", help="a learned method: ppo, hdao, hdao-..., capf-td3")
     sp.add_argument("--onnx", required=True, metavar="FILE", help="the ONNX file to write")
     sp.add_argument("--weights", help="a policy file stem (default: the shipped policy)")
     return run
