@@ -58,16 +58,19 @@ PYTHONS ?= python3.12 python3.13
 python-versions: setup
 	for py in $(PYTHONS); do scripts/check_python.sh $$py || exit 1; done
 
-# the robustness tier (docs/robustness.md): every built-in sweep, every method
+# the robustness tier (docs/robustness.md): every built-in sweep, every method; resumes
+# the folders in ROBUSTNESS_OUT made by the same code and weights (refuses others: remove
+# the folder to make it anew). About an hour on 2 cores.
 ROBUSTNESS_OUT ?= results/robustness
 robustness: setup
 	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT)
 
 # the committed results: main comparison, every training seed on the same episodes
 # (across-seed claims), held-out runs, Fig. 5 curves of every learned method, README tables
-# (results/ is made anew: a folder made by other code is never resumed into)
+# (results/ is made anew: a folder made by other code is never resumed into; the
+# robustness tier in results/robustness is kept: make robustness)
 results: setup
-	rm -rf results
+	mkdir -p results && find results -mindepth 1 -maxdepth 1 ! -name robustness -exec rm -rf {} +
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out results --no-progress
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods seeds --trajectories 0 \
 	  --out results/seeds --no-progress

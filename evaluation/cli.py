@@ -272,7 +272,18 @@ def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Names
         help="a sweep of your own over a scenario setting, e.g. faults.delay=0,0.3,0.9 "
         "(repeatable; given alone it replaces --sweeps)",
     )
-    sp.add_argument("--methods", default="all", help="comma-separated method names, or all")
+    sp.add_argument(
+        "--methods",
+        default="all",
+        help="comma-separated method names (METHOD-seedS for a shipped training seed), or all",
+    )
+    sp.add_argument(
+        "--method-option",
+        action="append",
+        metavar="METHOD.KEY=VALUE",
+        help="an option for a method's factory, as in compare (e.g. hdao.weights=FILE for "
+        "a policy of your own)",
+    )
     sp.add_argument("--scenarios", default="all", help="comma-separated scenarios, or all")
     sp.add_argument(
         "--runs",
@@ -295,7 +306,7 @@ def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Names
 
 def run_robustness_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.compare import parse_list
-    from auvctl.evaluation.registry import available_methods
+    from auvctl.evaluation.registry import available_methods, seed_methods
     from auvctl.evaluation.robustness import SWEEPS, parse_sweep, run_robustness
     from auvctl.evaluation.robustness_report import write_robustness_report
     from auvctl.world.scenarios import SCENARIOS
@@ -310,10 +321,13 @@ def run_robustness_cli(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
     if not args.report_only:
-        methods = _methods(args.methods, list(available_methods()), [])
+        methods = _methods(args.methods, list(available_methods()), seed_methods())
+        options = method_options(args.method_option or [], methods)
         scenarios = parse_list(args.scenarios, SCENARIOS, "scenarios")
         log = lambda m: sys.stderr.write(m + "\n")  # noqa: E731
-        run_robustness(sweeps, methods, scenarios, args.runs, args.seed, out, args.workers, log)
+        run_robustness(
+            sweeps, methods, scenarios, args.runs, args.seed, out, args.workers, log, options
+        )
     n = write_robustness_report(out, sweeps)
     if not n:
         raise UserError(

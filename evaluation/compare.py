@@ -108,6 +108,7 @@ NOT_IN_EPISODES = (
     "auvctl.evaluation/paper.py",
     "auvctl.evaluation/report.py",
     "auvctl.evaluation/reproduction.py",
+    "auvctl.evaluation/robustness.py",
     "auvctl.evaluation/robustness_report.py",
     "auvctl.evaluation/ship.py",
     "auvctl.evaluation/show.py",

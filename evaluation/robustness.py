@@ -211,8 +211,10 @@ def run_robustness(
     out: Path,
     workers: int = 0,
     log: Callable[[str], None] = print,
+    method_options: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, int]:
-    """Run every level of every sweep (each a resumable compare); episodes run per folder."""
+    """Run every level of every sweep (each a resumable compare); episodes run per folder.
+    ``method_options``: options of the methods' factories (``{"hdao": {"weights": F}}``)."""
     done: dict[str, int] = {}
     for sw in sweeps:
         for i, label in enumerate(sw.labels):
@@ -224,6 +226,7 @@ def run_robustness(
                 CompareSettings(
                     scenarios=scenarios,
                     methods=methods,
+                    method_options=method_options,
                     runs=runs,
                     seed=seed,
                     out=folder,
