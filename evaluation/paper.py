@@ -91,6 +91,7 @@ LABELS = {
     "hdao-dcpa": "HDAO-DCPA",
     "hdao-tcpa": "HDAO-TCPA",
     "hdao-paper": "HDAO (paper)",
+    "hdao-dr": "HDAO (DR)",
     "apf": "APF",
 }
 SCENARIO_LABELS = {"static": "Static", "low-speed": "Low-speed", "high-speed": "High-speed"}

@@ -42,6 +42,7 @@ BUILTIN: dict[str, str] = {
     "hdao-dcpa": "auvctl.hdao.methods:make_hdao_dcpa",
     "hdao-tcpa": "auvctl.hdao.methods:make_hdao_tcpa",
     "hdao-paper": "auvctl.hdao.methods:make_hdao_paper",
+    "hdao-dr": "auvctl.hdao.methods:make_hdao_dr",
     "apf": "auvctl.baselines.apf:make_controller",
 }
 

@@ -11,5 +11,5 @@ TRAINER = PPOTrainer
 
 def default_config(method: str) -> TrainConfig:
     """The configuration of ``method`` (``ppo``, ``hdao``, ``hdao-co``, ``hdao-dcpa``,
-    ``hdao-tcpa``, ``hdao-paper``) before ``--set``."""
+    ``hdao-tcpa``, ``hdao-paper``, ``hdao-dr``) before ``--set``."""
     return METHOD_CONFIGS[method]

@@ -158,9 +158,21 @@ _HDAO = dataclasses.replace(
 #: chosen on the development seeds (docs/training.md, "Levers for issue #16")
 SMOOTH: dict[str, float] = {"caps_temporal": 0.1, "caps_spatial": 0.05}
 
+#: domain randomisation of ``hdao-dr``'s training episodes (issue #17; docs/training.md):
+#: each episode draws a plant off by up to 20 % per parameter, 60-100 % of the commanded
+#: thrust, a biased and noisy current estimate, and sees the obstacles through the sonar
+#: and its tracker. Train-eval and compare episodes stay as their scenarios define them.
+DOMAIN_RANDOMISATION: dict[str, Any] = {
+    "mismatch": {"level": 0.2},
+    "faults": {"thrust_scale": [0.6, 1.0]},
+    "current_knowledge": {"mode": "estimate"},
+    "sonar": {"mode": "sonar"},
+}
+
 #: one trainer; the methods differ by configuration only.  ``ppo`` is flat, with the same
 #: observation and low-level reward as HDAO (CTI included) so the ablation is fair.
-#: ``hdao-paper`` is HDAO as the paper describes it: no smoothness regularisation.
+#: ``hdao-paper`` is HDAO as the paper describes it: no smoothness regularisation;
+#: ``hdao-dr`` is HDAO trained with domain randomisation.
 METHOD_CONFIGS: dict[str, TrainConfig] = {
     "ppo": dataclasses.replace(BASE, method="ppo", **SMOOTH),
     "hdao": dataclasses.replace(_HDAO, method="hdao", **SMOOTH),
@@ -174,4 +186,7 @@ METHOD_CONFIGS: dict[str, TrainConfig] = {
     "hdao-dcpa": dataclasses.replace(_HDAO, method="hdao-dcpa", env={"risk": "dcpa"}, **SMOOTH),
     "hdao-tcpa": dataclasses.replace(_HDAO, method="hdao-tcpa", env={"risk": "tcpa"}, **SMOOTH),
     "hdao-paper": dataclasses.replace(_HDAO, method="hdao-paper"),
+    "hdao-dr": dataclasses.replace(
+        _HDAO, method="hdao-dr", randomise=DOMAIN_RANDOMISATION, **SMOOTH
+    ),
 }

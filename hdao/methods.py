@@ -58,3 +58,8 @@ def make_hdao_tcpa(weights: str | Path | None = None) -> Controller:
 def make_hdao_paper(weights: str | Path | None = None) -> Controller:
     """HDAO as the paper describes it: trained without the smoothness regularisation."""
     return _load("hdao-paper", weights, HDAOController)
+
+
+def make_hdao_dr(weights: str | Path | None = None) -> Controller:
+    """HDAO trained with domain randomisation (``hdao/config.py: DOMAIN_RANDOMISATION``)."""
+    return _load("hdao-dr", weights, HDAOController)

@@ -183,6 +183,7 @@ def test_registry_names_entry_points_and_errors(monkeypatch):
         "hdao-dcpa",
         "hdao-tcpa",
         "hdao-paper",
+        "hdao-dr",
         "apf",
     ):
         assert name in registry.available_methods()

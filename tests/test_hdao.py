@@ -123,6 +123,19 @@ def test_hdao_paper_is_hdao_without_the_smoothness_term():
     assert paper == unsmoothed
 
 
+def test_hdao_dr_is_hdao_trained_on_randomised_episodes():
+    from auvctl.hdao.config import DOMAIN_RANDOMISATION, training_scenario
+    from auvctl.world.scenarios import get_scenario
+
+    dr, hdao = METHOD_CONFIGS["hdao-dr"], METHOD_CONFIGS["hdao"]
+    assert dataclasses.replace(dr, method="hdao", randomise={}) == hdao
+    sc = training_scenario(dr, "high-speed")  # what its training episodes are
+    assert sc.mismatch.level == 0.2 and sc.sonar.mode == "sonar"
+    assert sc.faults.thrust_scale == (0.6, 1.0) and sc.current_knowledge.mode == "estimate"
+    assert training_scenario(hdao, "high-speed") == get_scenario("high-speed")
+    assert DOMAIN_RANDOMISATION is dr.randomise
+
+
 def _small_hdao(**kw):
     base = TrainConfig(
         scenarios=("low-speed",),

@@ -27,6 +27,7 @@ TRAINERS: dict[str, str] = {
     "hdao-dcpa": "auvctl.hdao.cli",
     "hdao-tcpa": "auvctl.hdao.cli",
     "hdao-paper": "auvctl.hdao.cli",
+    "hdao-dr": "auvctl.hdao.cli",
     "capf-td3": "auvctl.baselines.capf_td3.train",
 }
 
