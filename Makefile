@@ -75,7 +75,7 @@ results: setup
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods seeds --trajectories 0 \
 	  --out results/seeds --no-progress
 	$(MAKE) heldout HELDOUT_OUT=results/heldout
-	for m in $(LEARNED); do \
+	for m in $(LEARNED) hdao-dr; do \
 	  $(VENV)/bin/auvctl plot curves models/$$m/curves/seed* --out results/fig5_curves_$$m.png || exit 1; \
 	done
 	$(VENV)/bin/auvctl plot curves $(foreach m,$(PPO_FAMILY),models/$(m)/curves/seed*) \
@@ -97,6 +97,8 @@ clean:
 PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa hdao-paper
 LEARNED   := $(PPO_FAMILY) capf-td3
 SEED_LIST ?= 0 1 2 3 4
+# hdao-dr (HDAO with domain randomisation, issue #17): three seeds shipped
+DR_SEEDS  ?= 0 1 2
 comma := ,
 empty :=
 space := $(empty) $(empty)
@@ -107,3 +109,5 @@ weights: setup
 	for m in $(LEARNED); do \
 	  $(VENV)/bin/auvctl ship $$m $(foreach s,$(SEED_LIST),runs/train/$$m-seed$(s)) || exit 1; \
 	done
+	$(VENV)/bin/auvctl train hdao-dr --seeds $(subst $(space),$(comma),$(DR_SEEDS)) --resume
+	$(VENV)/bin/auvctl ship hdao-dr $(foreach s,$(DR_SEEDS),runs/train/hdao-dr-seed$(s))

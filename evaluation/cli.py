@@ -109,6 +109,10 @@ def run_compare_cli(args: argparse.Namespace) -> int:
 
     if args.strict and not args.expect:
         raise UserError("--strict needs --expect CSV (the file to reproduce)")
+    if args.current_origin != "random" and not args.current:
+        raise UserError("--current-origin needs --current FILE.nc (the file it places)")
+    if args.ray_address and args.executor != "ray":
+        raise UserError("--ray-address needs --executor ray")
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
     try:
@@ -142,7 +146,8 @@ def run_compare_cli(args: argparse.Namespace) -> int:
         raise UserError("no method could run (see the lines above)")
     print(
         f"compare: {res['episodes_run']} episodes run, {res['episodes_total']} in "
-        f"{s.out}/episodes.csv, {res['wall_s']:.1f} s with {res['workers']} workers; "
+        f"{s.out}/episodes.csv, {res['wall_s']:.1f} s with {res['workers']} "
+        f"worker{'s' if res['workers'] != 1 else ''}; "
         f"report in {s.out}/report.md"
     )
     if args.expect:

@@ -86,7 +86,11 @@ def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
     for r in base_rows:
         by_method.setdefault(r["method"], (str(base), []))[1].append(r)
     mine: list[str] = []
+    seen = {base.resolve()}
     for run in runs:
+        if run.resolve() in seen:
+            raise UserError(f"{run} is given twice (or is the base folder); give each run once")
+        seen.add(run.resolve())
         check_same_episodes(base, run)
         for r in load_episodes(run):
             m = r["method"]

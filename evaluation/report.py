@@ -417,12 +417,15 @@ def _trajectories(folder: Path, summary: list[dict[str, Any]]) -> bool:
     return drawn
 
 
+def _num(v: float, digits: int) -> str:
+    """A figure as the tables print it: '-' where no run succeeded (NaN)."""
+    return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
 def _md_cell(r: dict[str, Any] | None) -> str:
     if r is None:
         return "not run"
-
-    def num(v: float, digits: int) -> str:  # '-' where no run succeeded
-        return "-" if not math.isfinite(v) else f"{v:.{digits}f}"
+    num = _num
 
     md = "-" if r["collisions"] else num(r["min_dis_m_mean"], 2)
     return (
@@ -495,7 +498,7 @@ def write_report(folder: Path) -> dict[str, Any]:
         md.append(
             f"| {r['scenario']} | {paper.LABELS.get(r['method'], r['method'])} | {r['n']} | "
             f"{_md_cell(r)} | {r['collisions']} | {r['timeouts']} | {r['other_failures']} | "
-            f"{r['peak_cti_mean']:.2f} | {r['energy_j_mean']:.0f} |"
+            f"{_num(r['peak_cti_mean'], 2)} | {_num(r['energy_j_mean'], 0)} |"
         )
     md.append("")
     if paired:
@@ -523,8 +526,13 @@ def write_report(folder: Path) -> dict[str, Any]:
         md += [
             "## Compute time (varies run to run; from timing.csv)",
             "",
-            "| method | median decision (us) | p99 (us) | harness overhead |",
-            "|---|---|---|---|",
+            "Harness overhead: the episode's wall time beyond the controller's decisions and "
+            "the environment's steps, over those two (median over the episodes). Each "
+            "worker's first episode of a method also pays one-time warm-up (first calls, "
+            "caches), so with a few episodes per worker it reads high.",
+            "",
+            "| method | episodes | median decision (us) | p99 (us) | harness overhead |",
+            "|---|---|---|---|---|",
         ]
         for m in all_methods:
             t = [r for r in trows if r["method"] == m]
@@ -532,7 +540,7 @@ def write_report(folder: Path) -> dict[str, Any]:
                 med = np.median([_f(r["act_median_us"]) for r in t])
                 p99 = np.median([_f(r["act_p99_us"]) for r in t])
                 ov = np.median([_f(r["harness_overhead"]) for r in t])
-                md.append(f"| {m} | {med:.1f} | {p99:.1f} | {100 * ov:.1f} % |")
+                md.append(f"| {m} | {len(t)} | {med:.1f} | {p99:.1f} | {100 * ov:.1f} % |")
         md.append("")
     md += [
         "## Files",

@@ -250,7 +250,15 @@ def test_gymnasium_vector_modes(mode):
                         scenario="static", time_limit=1.0)  # fmt: skip
     obs, infos = venv.reset(seed=0)
     assert obs.shape == (3, venv.single_observation_space.shape[0])
-    assert "obstacles" in infos or "obstacle_pos" in infos  # stacked over the 3 envs
+    # every mode gives the single environment's info, stacked over the 3 envs
+    ob = infos["obstacles"]
+    k = ob["pos"].shape[1]
+    assert ob["pos"].shape == ob["vel"].shape == (3, k, 3)
+    assert ob["radius"].shape == ob["active"].shape == (3, k) and ob["active"].any(axis=1).all()
+    assert infos["truth"]["obstacles"]["pos"].shape == (3, k, 3)
+    assert infos["start"].shape == infos["goal"].shape == (3, 3)
+    assert infos["cost"].shape == infos["min_clearance"].shape == (3,)
+    assert len(infos["origin"]) == 3
     ended = False
     for _ in range(12):  # past an episode's end: every mode resets it
         obs, _, term, trunc, _ = venv.step(np.zeros((3, 3), dtype=np.float32))

@@ -38,3 +38,26 @@ def test_other_episodes_are_refused(tmp_path):
     assert_user_error(["leaderboard", str(base), str(other)], tmp_path, match="base_seed differs")
     assert_user_error(["leaderboard", str(base), str(tmp_path / "none")], tmp_path,
                       match="not a compare folder")  # fmt: skip
+
+
+def test_a_run_given_twice_is_refused(tmp_path):
+    base = tmp_path / "base"
+    _compare(base, "apf")
+    assert_user_error(["leaderboard", str(base), str(base)], tmp_path, match="given twice")
+
+
+def test_the_committed_results_were_made_by_this_code():
+    """A user's run joins the committed results only with the same code fingerprint, so
+    results/ (and every folder in it) must be regenerated when episode code changes."""
+    import json
+    from pathlib import Path
+
+    from auvctl.evaluation.compare import code_fingerprint
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    metas = sorted(root.glob("**/run.json"))
+    assert metas, "results/ holds no compare folder"
+    code = code_fingerprint()
+    stale = [str(m.parent.relative_to(root)) for m in metas
+             if json.loads(m.read_text())["code_fingerprint"] != code]  # fmt: skip
+    assert not stale, f"made by other code (make results / make robustness): {stale[:5]}"

@@ -92,10 +92,17 @@ class _Batch:
         return self.core.observe(), reward, term, trunc
 
     def infos(self) -> dict[str, Any]:
+        """The single environment's info, batched (the same keys and nesting as
+        gymnasium's sync and async vector modes give: arrays with a leading slot axis).
+        ``origin`` is (N, 2) lat, lon in deg, NaN where no current file is used."""
         c, ob, pc = self.core, self.core.obstacles, self.core.perception
+        truth = {"pos": ob.pos.copy(), "vel": ob.vel.copy(), "radius": ob.radius.copy(),
+                 "active": ob.active.copy()}  # fmt: skip
         # the obstacles the vehicles perceive (sonar tracks, or the truth)
-        seen = (pc.pos, pc.vel, pc.radius, pc.seen) if pc.active else (
-            ob.pos, ob.vel, ob.radius, ob.active)  # fmt: skip
+        told = truth if not pc.active else {
+            "pos": pc.pos.copy(), "vel": pc.vel.copy(), "radius": pc.radius.copy(),
+            "active": pc.seen.copy()}  # fmt: skip
+        origin = np.array([c._origin(i) or (np.nan, np.nan) for i in range(c.n)], np.float64)
         return {
             "outcome": _OUTCOME_NAMES[c.outcome],
             "reward_terms": {k: c._terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)},
@@ -104,12 +111,11 @@ class _Batch:
             "auv_state": c.sim.x.copy(),
             "applied_input": c.actuators.reported(c.sim.u).copy(),
             "goal": c.goal.copy(),
+            "start": c.start.copy(),
+            "obstacles": told,
             "current": c.vc_known.copy(),
             "current_valid": c.vc_valid.copy(),
-            "obstacle_pos": seen[0].copy(),
-            "obstacle_vel": seen[1].copy(),
-            "obstacle_radius": seen[2].copy(),
-            "obstacle_active": seen[3].copy(),
+            "origin": origin,
             "min_clearance": c._told("min_clear", c.min_clearance).copy(),
             "risk_max": c._told("risk_max", c.risk_max).copy(),
             "cti_max": c._told("cti_max", c.cti_max).copy(),
@@ -118,10 +124,7 @@ class _Batch:
             "truth": {
                 "current": c.vc.copy(),
                 "applied_input": c.sim.u.copy(),
-                "obstacle_pos": ob.pos.copy(),
-                "obstacle_vel": ob.vel.copy(),
-                "obstacle_radius": ob.radius.copy(),
-                "obstacle_active": ob.active.copy(),
+                "obstacles": truth,
                 "min_clearance": c.min_clearance.copy(),
                 "cti_max": c.cti_max.copy(),
             },
