@@ -46,6 +46,13 @@ class Sweep:
         return {head: {leaf: level}} if leaf else {head: level}
 
 
+def _sonar(p_detect: float, false_rate: float, bearing_deg: float) -> dict[str, Any]:
+    """A sonar worse than the default: detection probability, false contacts per ping and
+    bearing noise (deg, 1-sigma)."""
+    return {"mode": "sonar", "p_detect": p_detect, "false_rate": false_rate,
+            "sigma_bearing": math.radians(bearing_deg)}  # fmt: skip
+
+
 SWEEPS: dict[str, Sweep] = {
     s.name: s
     for s in (
@@ -107,10 +114,15 @@ SWEEPS: dict[str, Sweep] = {
         ),
         Sweep(
             "sensing",
-            "sonar.mode",
-            ("perfect", "sonar"),
-            ("perfect", "sonar"),
-            "obstacles seen",
+            "sonar",
+            (
+                {"mode": "perfect"},
+                {"mode": "sonar"},  # the sonar's defaults (docs/scenarios.md)
+                _sonar(p_detect=0.7, false_rate=1.0, bearing_deg=2.0),
+                _sonar(p_detect=0.5, false_rate=2.0, bearing_deg=3.0),
+            ),
+            ("perfect", "sonar", "poor", "bad"),
+            "obstacles seen: perfect, or sonar of falling quality",
         ),
         Sweep(
             "current-knowledge",
