@@ -34,6 +34,7 @@ from auvctl.evaluation.episodes import (
     write_rows,
     write_text_atomic,
 )
+from auvctl.evaluation.fingerprint import code_fingerprint
 from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, available_methods, resolve
 from auvctl.evaluation.runner import EpisodeResult, EpisodeTask, run_episode
 from auvctl.provenance import git_commit
@@ -76,62 +77,6 @@ def parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
         if it not in known:
             raise UserError(f"unknown {what[:-1]} {it!r}; choose from {', '.join(known)} or all")
     return list(dict.fromkeys(items))
-
-
-#: sources that only train, present, export or drive the command line: an episode never
-#: imports them (tests/test_evaluation.py plays one of each kind of method to check), so
-#: they stay out of the code fingerprint: a new table layout, an export format or a
-#: trainer change leaves committed episodes comparable. Any other module, one added later
-#: included, is in it. Paths as ``package/relative path``.
-NOT_IN_EPISODES = (
-    "auvctl/cli.py",
-    "auvctl/__main__.py",
-    "auvctl/commands/bench.py",
-    "auvctl/commands/demo.py",
-    "auvctl/commands/models.py",
-    "auvctl/commands/params.py",
-    "auvctl/commands/scenarios.py",
-    "auvctl/commands/simulate.py",
-    "auvctl/figures.py",
-    "auvctl/training/base.py",
-    "auvctl/training/ppo.py",
-    "auvctl/training/seeds.py",
-    "auvctl.baselines/capf_td3/train.py",
-    "auvctl.hdao/bench.py",
-    "auvctl.hdao/cli.py",
-    "auvctl.hdao/curves.py",
-    "auvctl.hdao/trainer.py",
-    "auvctl.evaluation/cli.py",
-    "auvctl.evaluation/html3d.py",
-    "auvctl.evaluation/leaderboard.py",
-    "auvctl.evaluation/onnx_export.py",
-    "auvctl.evaluation/paper.py",
-    "auvctl.evaluation/report.py",
-    "auvctl.evaluation/reproduction.py",
-    "auvctl.evaluation/robustness.py",
-    "auvctl.evaluation/robustness_report.py",
-    "auvctl.evaluation/ship.py",
-    "auvctl.evaluation/show.py",
-    "auvctl.evaluation/stats.py",
-)
-
-
-def code_fingerprint() -> str:
-    """SHA-256 of the auvctl sources an episode runs through (core, controllers, the
-    harness's runner and metrics: all but :data:`NOT_IN_EPISODES`): results made by
-    different code never mix in one folder, committed or not."""
-    import importlib
-
-    h = hashlib.sha256()
-    for name in ("auvctl", "auvctl.baselines", "auvctl.hdao", "auvctl.evaluation"):
-        for root in importlib.import_module(name).__path__:
-            for f in sorted(Path(root).rglob("*.py")):
-                key = f"{name}/{f.relative_to(root).as_posix()}"
-                if key.startswith(NOT_IN_EPISODES):
-                    continue
-                h.update(key.encode())
-                h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def _hash(obj: Any) -> str:

@@ -301,43 +301,42 @@ def test_results_from_other_code_never_mix(tmp_path, monkeypatch):
 _PROBE = """
 import importlib, json, sys
 from pathlib import Path
+from auvctl.evaluation.conditions import combine
 from auvctl.evaluation.registry import resolve
 from auvctl.evaluation.runner import EpisodeTask, run_episode
 from auvctl.world.scenarios import get_scenario
-sc = get_scenario("low-speed").with_overrides(time_limit=2.0)
-for m in ("apf", "rmpc", "capf-td3", "ppo", "hdao"):
-    run_episode(EpisodeTask(resolve(m), sc, 0, 1))
-roots = [(n, Path(p).resolve()) for n in ("auvctl.baselines", "auvctl.hdao",
-         "auvctl.evaluation", "auvctl") for p in importlib.import_module(n).__path__]
-seen = set()
-for mod in list(sys.modules.values()):
-    f = getattr(mod, "__file__", None)
-    for n, r in roots if f else ():
-        if Path(f).resolve().is_relative_to(r):
-            seen.add(n + "/" + Path(f).resolve().relative_to(r).as_posix())
-            break
-print(json.dumps(sorted(seen)))
+degraded = dict(mismatch={"level": 0.2}, current_knowledge={"mode": "estimate"},
+                sonar={"mode": "sonar"}, faults={"delay": 0.2, "stuck_fin": True,
+                "stuck_onset": (0.0, 1.0), "thrust_scale": (0.6, 0.9)})
+worlds = [get_scenario("low-speed").with_overrides(time_limit=2.0),
+          get_scenario("high-speed").with_overrides(time_limit=2.0, **degraded),
+          get_scenario("static").with_overrides(time_limit=2.0, **combine("cmems-scs")[1])]
+for sc in worlds:
+    for m in ("apf", "rmpc", "capf-td3", "ppo", "hdao", "hdao-dr"):
+        run_episode(EpisodeTask(resolve(m), sc, 0, 1))
+loaded = {Path(m.__file__).resolve() for m in list(sys.modules.values())
+          if getattr(m, "__file__", None)}
+from auvctl.evaluation.fingerprint import source_files
+files = {f.resolve(): key for key, f in source_files()}
+print(json.dumps(sorted(files[f] for f in loaded if f in files)))
 """
 
 
 def test_the_code_fingerprint_covers_every_module_an_episode_imports():
-    """A module outside the fingerprint (compare.NOT_IN_EPISODES) is never imported by
-    an episode of any kind of method, and every entry names a file that exists."""
-    import importlib
+    """A module outside the fingerprint (fingerprint.NOT_IN_EPISODES) is never imported
+    by an episode of any kind of method, nominal or degraded, and every entry names a
+    source file."""
     import json
-    from pathlib import Path
 
-    from auvctl.evaluation.compare import NOT_IN_EPISODES
+    from auvctl.evaluation.fingerprint import NOT_IN_EPISODES, source_files
 
     out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
                          check=True, timeout=600).stdout  # fmt: skip
     seen = json.loads(out.splitlines()[-1])
     assert "auvctl.evaluation/runner.py" in seen and "auvctl/env/engine.py" in seen
-    assert [m for m in seen if m.startswith(NOT_IN_EPISODES)] == []
-    for key in NOT_IN_EPISODES:
-        pkg, _, rel = key.partition("/")
-        root = Path(importlib.import_module(pkg).__path__[0])
-        assert (root / rel).exists(), key
+    assert "auvctl/world/sonar.py" in seen and "auvctl/model/mismatch.py" in seen
+    assert sorted(NOT_IN_EPISODES & set(seen)) == []
+    assert NOT_IN_EPISODES <= {key for key, _ in source_files()}
 
 
 def test_results_from_other_weights_are_never_mixed(tmp_path, monkeypatch):

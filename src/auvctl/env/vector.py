@@ -94,7 +94,9 @@ class _Batch:
     def infos(self) -> dict[str, Any]:
         """The single environment's info, batched (the same keys and nesting as
         gymnasium's sync and async vector modes give: arrays with a leading slot axis).
-        ``origin`` is (N, 2) lat, lon in deg, NaN where no current file is used."""
+        ``origin`` is (N, 2) lat, lon in deg, NaN where no current file is used (gymnasium's
+        sync and async modes stack the single env's ``None`` or tuple instead);
+        ``truth.current_model`` (a per-slot description) is left out."""
         c, ob, pc = self.core, self.core.obstacles, self.core.perception
         truth = {"pos": ob.pos.copy(), "vel": ob.vel.copy(), "radius": ob.radius.copy(),
                  "active": ob.active.copy()}  # fmt: skip
@@ -102,7 +104,9 @@ class _Batch:
         told = truth if not pc.active else {
             "pos": pc.pos.copy(), "vel": pc.vel.copy(), "radius": pc.radius.copy(),
             "active": pc.seen.copy()}  # fmt: skip
-        origin = np.array([c._origin(i) or (np.nan, np.nan) for i in range(c.n)], np.float64)
+        # a current file's per-slot origin (lat, lon deg), else NaN
+        origin = getattr(c.current, "origin", None)
+        origin = np.full((c.n, 2), np.nan) if origin is None else np.array(origin, np.float64)
         return {
             "outcome": _OUTCOME_NAMES[c.outcome],
             "reward_terms": {k: c._terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)},
