@@ -86,10 +86,10 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
     )
     sp.add_argument(
         "--current-origin",
-        default="random",
+        default=None,
         metavar="LAT,LON|random",
         help="where the mission box's origin lies in the file (deg); random: a wet point "
-        "per episode, at least 5 deg from the equator (default)",
+        "per episode, at least 5 deg from the equator (default with --current)",
     )
     sp.add_argument(
         "--condition",
@@ -109,7 +109,7 @@ def run_compare_cli(args: argparse.Namespace) -> int:
 
     if args.strict and not args.expect:
         raise UserError("--strict needs --expect CSV (the file to reproduce)")
-    if args.current_origin != "random" and not args.current:
+    if args.current_origin is not None and not args.current:
         raise UserError("--current-origin needs --current FILE.nc (the file it places)")
     if args.ray_address and args.executor != "ray":
         raise UserError("--ray-address needs --executor ray")
@@ -122,7 +122,7 @@ def run_compare_cli(args: argparse.Namespace) -> int:
     if args.current:
         if "current" in overrides:
             raise UserError(f"--current and --condition {condition} both set the current")
-        overrides["current"] = user_current(args.current, args.current_origin)
+        overrides["current"] = user_current(args.current, args.current_origin or "random")
         condition = f"{condition}+current={Path(args.current).name}"
     methods = _methods(args.methods, list(available_methods()), seed_methods())
     s = CompareSettings(

@@ -4,7 +4,8 @@ methods, on the same episodes.
 A submission is a compare folder (``episodes.csv`` and ``run.json``; docs/evaluation.md,
 "Leaderboard"). It joins only where it ran the very episodes of ``BASE``: the same base
 seed and runs, the same scenarios to the last parameter (condition included) and the same
-code fingerprint (the same auvctl sources, so the same plant and worlds); otherwise it is
+code fingerprint (the same sources an episode runs through, so the same plant, worlds and
+controllers: :mod:`.fingerprint`); otherwise it is
 refused with one line naming what differs. Rows are verified as ``auvctl report``
 verifies them. Methods are ranked by Avoid % pooled over the scenarios (Wilson 95 %), then
 by mission time; each submitted method is tested against every base method on the

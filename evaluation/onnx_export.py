@@ -15,8 +15,9 @@ no tracing):
   (N, 3) in [-1, 1] (heading, pitch and speed offsets). The potential field and the
   autopilots around the actor are not networks and stay on the host.
 
-The kind of graph follows from the controller's networks (``net``; ``low`` and ``high``;
-``actor``), so this module imports no controller.
+The kind of graph follows from the controller's attributes (``norm`` and ``net``: flat;
+``norm``, ``low`` and ``high``: HDAO; ``actor`` and ``layer``: C-APF-TD3), so this module
+imports no controller.
 
 Every export is checked with onnxruntime against the controller's own decision path on
 10,000 observations (max error <= 1e-5) before the file is written.

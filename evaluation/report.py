@@ -425,12 +425,11 @@ def _num(v: float, digits: int) -> str:
 def _md_cell(r: dict[str, Any] | None) -> str:
     if r is None:
         return "not run"
-    num = _num
 
-    md = "-" if r["collisions"] else num(r["min_dis_m_mean"], 2)
+    md = "-" if r["collisions"] else _num(r["min_dis_m_mean"], 2)
     return (
         f"{r['avoid_pct']:.0f} [{r['avoid_lo']:.0f}, {r['avoid_hi']:.0f}] / "
-        f"{num(r['time_s_mean'], 1)} / {md} / {num(r['rud_tv_deg_mean'], 1)}"
+        f"{_num(r['time_s_mean'], 1)} / {md} / {_num(r['rud_tv_deg_mean'], 1)}"
     )
 
 

@@ -60,4 +60,5 @@ def test_the_committed_results_were_made_by_this_code():
     code = code_fingerprint()
     stale = [str(m.parent.relative_to(root)) for m in metas
              if json.loads(m.read_text())["code_fingerprint"] != code]  # fmt: skip
-    assert not stale, f"made by other code (make results / make robustness): {stale[:5]}"
+    fix = "make results; rm -rf results/robustness && make robustness"
+    assert not stale, f"made by other code ({fix}): {stale[:5]}"

@@ -1,11 +1,12 @@
 """compare --executor ray --ray-address: a real (one-machine) Ray cluster gives the same
 episodes as the local process pool.  Slow (starts a Ray head node): `make test-all`.
 
-The head node and the driver run with token authentication (``RAY_AUTH_MODE=token``, the
-token in ``~/.ray/auth_token``), as Ray's docs ask of clusters; Ray >= 2.59 turns it on
-by default for a local head node, and a driver without it is refused."""
+The head node and the driver run with token authentication (``RAY_AUTH_MODE=token`` and
+a token of the test's own in ``RAY_AUTH_TOKEN``), as Ray's docs ask of clusters; Ray >=
+2.59 turns it on by default for a local head node, and refuses a driver without it."""
 
 import os
+import secrets
 import shutil
 import subprocess
 import sys
@@ -23,7 +24,8 @@ def test_compare_on_a_ray_cluster_is_byte_identical(tmp_path):
     if not ray_bin.exists() and not shutil.which("ray"):
         pytest.skip("the ray command is not installed")
     ray = str(ray_bin if ray_bin.exists() else shutil.which("ray"))
-    env = {**os.environ, "RAY_AUTH_MODE": "token"}
+    # a token of the test's own, so it needs nothing in ~/.ray (Ray reads RAY_AUTH_TOKEN first)
+    env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(16)}
     # the head binds the host's own address: Ray resolves a loopback --ray-address to it
     subprocess.run([ray, "start", "--head", "--port", PORT, "--num-cpus", "2",
                     "--include-dashboard", "false"],
