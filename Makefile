@@ -92,7 +92,8 @@ clean:
 
 # Train every learned method, five seeds each (resuming what is there), and ship: the
 # chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About
-# 2 hours on a 2-core machine (77 min of training, two seeds at a time, then shipping);
+# 2.5 hours on a 2-core machine (77 min of training, two seeds at a time, then hdao-dr's three
+# seeds, 20 min, and shipping);
 # interrupt and rerun at will: every run resumes.
 PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa hdao-paper
 LEARNED   := $(PPO_FAMILY) capf-td3
