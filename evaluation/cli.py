@@ -333,7 +333,7 @@ def run_robustness_cli(args: argparse.Namespace) -> int:
         run_robustness(
             sweeps, methods, scenarios, args.runs, args.seed, out, args.workers, log, options
         )
-    n = write_robustness_report(out, sweeps)
+    n = write_robustness_report(out, list(SWEEPS.values()) + custom)  # every sweep in out
     if not n:
         raise UserError(
             f"{out} holds no robustness runs (run auvctl robustness without --report-only first)"

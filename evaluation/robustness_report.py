@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from auvctl.evaluation import paper
+from auvctl.evaluation.registry import split_seed
 from auvctl.evaluation.report import _seed, load_episodes
 from auvctl.evaluation.robustness import SWEEPS, Sweep, level_folder
 from auvctl.evaluation.stats import bootstrap_mean_ci, mcnemar_exact, wilson_interval
@@ -98,15 +99,13 @@ def collect(out: Path, sweeps: list[Sweep]) -> tuple[list[dict], list[dict], dic
     more runs from another invocation."""
     cells, paired, meta = [], [], {}
     for sw in sweeps:
-        levels = {}
-        for i, label in enumerate(sw.labels):
-            folder = level_folder(out, sw, i)
-            if (folder / "episodes.csv").exists():
-                levels[label] = load_episodes(folder)
-                if not meta and (folder / "run.json").exists():
-                    meta = json.loads((folder / "run.json").read_text())
-        if not levels:
-            continue
+        folders = {lab: level_folder(out, sw, i) for i, lab in enumerate(sw.labels)}
+        folders = {lab: f for lab, f in folders.items() if (f / "episodes.csv").exists()}
+        if all(f.name == "nominal" and f.parent == out for f in folders.values()):
+            continue  # not run: only the folder every sweep shares
+        levels = {lab: load_episodes(f) for lab, f in folders.items()}
+        if not meta:
+            meta = json.loads((next(iter(folders.values())) / "run.json").read_text())
         keys = [{(r["method"], r["scenario"], r["run"]) for r in rows} for rows in levels.values()]
         common = set.intersection(*keys)
         for label, rows in levels.items():
@@ -135,7 +134,7 @@ def _figure(cells: list[dict], sweeps: list[Sweep], out: Path) -> None:
     if not shown:
         return
     fig, axes = plt.subplots(2, len(shown), figsize=(3.2 * len(shown), 5.6), squeeze=False)
-    methods = list(dict.fromkeys(c["method"] for c in cells))
+    methods = [m for m in dict.fromkeys(c["method"] for c in cells) if split_seed(m)[1] is None]
     colours = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
     for j, sw in enumerate(shown):
         x = np.arange(len(sw.labels))
@@ -186,6 +185,8 @@ def _markdown(cells: list[dict], paired: list[dict], meta: dict[str, Any]) -> st
         md += [f"## {name}", "", "| method | " + " | ".join(levels) + " |",
                "|---|" + "---|" * len(levels)]  # fmt: skip
         for m in dict.fromkeys(c["method"] for c in cells if c["sweep"] == name):
+            if split_seed(m)[1] is not None:  # training seeds: the section below
+                continue
             row = []
             for lev in levels:
                 c = next((c for c in cells if (c["sweep"], c["level"], c["method"]) ==
@@ -199,7 +200,45 @@ def _markdown(cells: list[dict], paired: list[dict], meta: dict[str, Any]) -> st
                 row.append(f"{c['avoid_pct']:.0f}{star} {ci}; {clear}")
             md.append(f"| {paper.LABELS.get(m, m)} | " + " | ".join(row) + " |")
         md.append("")
-    return "\n".join(md)
+    return "\n".join(md + _across_seeds(cells))
+
+
+def _across_seeds(cells: list[dict]) -> list[str]:
+    """Per sweep and level, every training seed's Avoid % of each learned method with
+    several seeds in the folders (``METHOD-seedS``), and the median seed."""
+    fams: dict[str, set[int]] = {}
+    for c in cells:
+        base, seed = split_seed(c["method"])
+        if seed is not None:
+            fams.setdefault(base, set()).add(seed)
+    fams = {b: sorted(s) for b, s in fams.items() if len(s) >= 2}
+    if not fams:
+        return []
+    md = ["## Across training seeds", "",
+          "Avoid % of every training seed (`METHOD-seedS`, pooled over the scenarios) and, "
+          "after the arrow, the median seed.", ""]  # fmt: skip
+    for name in dict.fromkeys(c["sweep"] for c in cells):
+        levels = list(dict.fromkeys(c["level"] for c in cells if c["sweep"] == name))
+        got = {(c["level"], c["method"]): c["avoid_pct"] for c in cells if c["sweep"] == name}
+        rows = []
+        for base, seeds in fams.items():
+            vals = [[got.get((lev, f"{base}-seed{s}")) for s in seeds] for lev in levels]
+            if not any(v is not None for col in vals for v in col):
+                continue
+            row = []
+            for col in vals:
+                have = [v for v in col if v is not None]
+                row.append(
+                    "not run"
+                    if len(have) < len(col)
+                    else ", ".join(f"{v:.0f}" for v in have) + f" -> {np.median(have):.0f}"
+                )
+            rows.append(f"| {paper.LABELS.get(base, base)} ({len(seeds)} seeds) | "
+                        + " | ".join(row) + " |")  # fmt: skip
+        if rows:
+            md += [f"### {name}", "", "| method | " + " | ".join(levels) + " |",
+                   "|---|" + "---|" * len(levels), *rows, ""]  # fmt: skip
+    return md
 
 
 def write_robustness_report(out: Path, sweeps: list[Sweep] | None = None) -> int:

@@ -67,6 +67,16 @@ def test_robustness_runs_levels_and_writes_the_tables(tmp_path, capsys):
     before = (out / "robustness.csv").read_text()
     assert main([*args, "--report-only"]) == 0  # the same tables from the same folders
     assert (out / "robustness.csv").read_text() == before
+    # another sweep into the same folder: the report keeps every built-in sweep run there
+    # (a custom one when given again), and two training seeds get the across-seeds table
+    more = ["robustness", "--methods", "apf,hdao-seed0,hdao-seed1", "--scenarios", "static",
+            "--runs", "1", "--sweeps", "thrust", "--out", str(out), "--workers", "1"]  # fmt: skip
+    assert main(more) == 0
+    rows = list(csv.DictReader((out / "robustness.csv").open()))
+    assert {r["sweep"] for r in rows} == {"actuator-delay", "thrust"}
+    md = (out / "robustness.md").read_text()
+    assert "## Across training seeds" in md and "### thrust" in md
+    assert "| HDAO (2 seeds) |" in md
 
 
 def test_robustness_bad_input_is_one_line(tmp_path):
