@@ -62,3 +62,24 @@ def test_the_committed_results_were_made_by_this_code():
              if json.loads(m.read_text())["code_fingerprint"] != code]  # fmt: skip
     fix = "make results; rm -rf results/robustness && make robustness"
     assert not stale, f"made by other code ({fix}): {stale[:5]}"
+
+
+def test_the_committed_tables_have_this_codes_layout(tmp_path):
+    """auvctl report on a copy of results/ writes the committed tables' layout and wording
+    (every number masked: the figures' last digits may depend on the CPU's rounding), so a
+    change to the report's code is not left with stale committed tables."""
+    import re
+    import shutil
+    from pathlib import Path
+
+    from auvctl.evaluation.report import write_report
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    copy = tmp_path / "results"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns("robustness", "*.png", "*.pdf",
+                                                               "*.gif"))  # fmt: skip
+    write_report(copy)
+    mask = lambda text: re.sub(r"\d+(\.\d+)?(e[-+]?\d+)?", "#", text)  # noqa: E731
+    for name in ("report.md", "reproduction.md", "table4.tex", "table5.tex", "table6.tex",
+                 "table_all.tex"):  # fmt: skip
+        assert mask((copy / name).read_text()) == mask((root / name).read_text()), name
