@@ -58,12 +58,16 @@ PYTHONS ?= python3.12 python3.13
 python-versions: setup
 	for py in $(PYTHONS); do scripts/check_python.sh $$py || exit 1; done
 
-# the robustness tier (docs/robustness.md): every built-in sweep, every method; resumes
+# the robustness tier (docs/robustness.md): every built-in sweep, every method, then the
+# seeds of hdao and hdao-dr on the sweeps hdao-dr trains on; resumes
 # the folders in ROBUSTNESS_OUT made by the same code and weights (refuses others: remove
 # the folder to make it anew). About an hour on 2 cores.
 ROBUSTNESS_OUT ?= results/robustness
+DR_SWEEPS := current-knowledge,sensing,mismatch,thrust
+DR_METHODS = $(subst $(space),$(comma),$(foreach s,$(DR_SEEDS),hdao-seed$(s)) $(foreach s,$(DR_SEEDS),hdao-dr-seed$(s)))
 robustness: setup
 	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT)
+	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT) --sweeps $(DR_SWEEPS) --methods $(DR_METHODS)
 
 # the committed results: main comparison, every training seed on the same episodes
 # (across-seed claims), held-out runs, Fig. 5 curves of every learned method, README tables
