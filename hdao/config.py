@@ -143,12 +143,15 @@ BASE = TrainConfig(
     checkpoint_every=10,
 )
 
-#: HDAO's own settings: the hierarchy (a macro step is 10 decisions = 5 s) and curiosity
+#: HDAO's own settings: the hierarchy (a macro step is 10 decisions = 5 s) and curiosity.
+#: The subgoal is a bounded offset from a point up to ``subgoal_lead`` m along the line of
+#: sight to the goal; 64 m (was 8 m until issue #16) calms the rudder and raises success
+#: (docs/training.md, "The subgoal's lead")
 _HDAO = dataclasses.replace(
     BASE,
     hierarchical=True,
     subgoal_scale=(8.0, 8.0, 3.0),
-    subgoal_lead=8.0,
+    subgoal_lead=64.0,
     subgoal_reached=1.0,
     curiosity=0.01,
 )
