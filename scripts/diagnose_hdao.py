@@ -44,16 +44,14 @@ class Diagnosed(HDAOController):
         super().reset(seed, world)
         self._out = np.zeros(3)  # the fins start at zero
 
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        if self._k % self.config.action_repeat == 0:
-            raw = self.decide(obs, info)
-            out = raw.copy()
-            out[1:] = self.beta * self._out[1:] + (1.0 - self.beta) * raw[1:]
-            self._out = out
-            x = info["auv_state"]
-            LOG.append((self._k, float(x[5]), *self.target[:2], float(out[1])))
-        self._k += 1
-        return self._out
+    def decide(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """The policy's decision, fins filtered; ``act`` (inherited) holds it."""
+        raw = super().decide(obs, info)
+        out = raw.copy()
+        out[1:] = self.beta * self._out[1:] + (1.0 - self.beta) * raw[1:]
+        self._out = out
+        LOG.append((self._k, float(info["auv_state"][5]), *self.target[:2], float(out[1])))
+        return out
 
 
 def make_diagnosed(weights: str, beta: float = 0.0) -> Diagnosed:
