@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as _st
 
-from auvctl.evaluation.registry import SEEDED, split_seed
+from auvctl.evaluation.registry import SEEDED, SHIELD_SUFFIX, split_seed
 
 REPS = 10_000  # bootstrap replications
 LEVEL = 0.95
@@ -129,7 +129,7 @@ class SeedScores:
             m = r["method"]
             if m in seeded:
                 by.setdefault(m, seeded[m])
-            elif m not in SEEDED:
+            elif m.removesuffix(SHIELD_SUFFIX) not in SEEDED:
                 by.setdefault(m, {}).setdefault(-1, []).append(r)
         for m, seeds in seeded.items():
             by.setdefault(m, seeds)
@@ -145,7 +145,9 @@ class SeedScores:
     def has(self, *methods: str) -> bool:
         """Every method is there: a learned one with at least two training seeds."""
         return all(
-            m in self._rows and (m not in SEEDED or len(self._rows[m]) >= 2) for m in methods
+            m in self._rows
+            and (m.removesuffix(SHIELD_SUFFIX) not in SEEDED or len(self._rows[m]) >= 2)
+            for m in methods
         )
 
     def matrix(self, method: str, key: str = "success", scenarios: list[str] | None = None

@@ -218,7 +218,12 @@ def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:
         return seeded
     if text.strip() == "all":
         return known
-    return parse_list(text, known + seeded, "methods")
+    from auvctl.evaluation.registry import SHIELD_SUFFIX
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    # METHOD+shield: any known method under the safety layer
+    parse_list(",".join(n.removesuffix(SHIELD_SUFFIX) for n in names), known + seeded, "methods")
+    return list(dict.fromkeys(names))
 
 
 def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:

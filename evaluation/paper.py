@@ -68,7 +68,7 @@ for _t in (TABLE4,):
 TABLES = {
     "table4": (
         "Comparison of HDAO, RMPC and C-APF-TD3 (paper Table 4)",
-        ["hdao", "hdao-paper", "rmpc", "capf-td3"],
+        ["hdao", "hdao-paper", "hdao+shield", "rmpc", "capf-td3"],
         TABLE4,
     ),
     "table5": (
@@ -92,6 +92,7 @@ LABELS = {
     "hdao-tcpa": "HDAO-TCPA",
     "hdao-paper": "HDAO (paper)",
     "hdao-dr": "HDAO (DR)",
+    "hdao+shield": "HDAO + safety layer",
     "apf": "APF",
 }
 SCENARIO_LABELS = {"static": "Static", "low-speed": "Low-speed", "high-speed": "High-speed"}

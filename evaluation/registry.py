@@ -45,6 +45,13 @@ BUILTIN: dict[str, str] = {
     "hdao-dr": "auvctl.hdao.methods:make_hdao_dr",
     "apf": "auvctl.baselines.apf:make_controller",
 }
+#: ``METHOD+shield`` is METHOD under the safety layer (:mod:`auvctl.control.shield`) with
+#: the ``apf`` fallback; any method takes it, and these methods' shielded forms are
+#: built-ins (listed right after them, so ``all`` runs them)
+SHIELD_SUFFIX = "+shield"
+SHIELD_FALLBACK = "apf"
+SHIELDED = ("hdao",)
+_SHIELD_TARGET = "auvctl.evaluation.registry:make_shielded"
 
 
 @dataclass(frozen=True)
@@ -89,10 +96,15 @@ def _entry_points() -> dict[str, str]:
 
 def available_methods() -> dict[str, str]:
     """Every known method name -> target (built-ins first, then entry points; a plugin
-    may not take a name of the form ``LEARNED-seedS``, which names a training seed)."""
-    methods = dict(BUILTIN)
+    may not take a name of the form ``LEARNED-seedS``, which names a training seed, nor
+    ``NAME+shield``, which names a method under the safety layer)."""
+    methods: dict[str, str] = {}
+    for name, target in BUILTIN.items():
+        methods[name] = target
+        if name in SHIELDED:
+            methods[name + SHIELD_SUFFIX] = _SHIELD_TARGET
     for name, target in _entry_points().items():
-        if split_seed(name)[1] is None:
+        if split_seed(name)[1] is None and not name.endswith(SHIELD_SUFFIX):
             methods.setdefault(name, target)
     return methods
 
@@ -110,7 +122,11 @@ _SEED_SUFFIX = re.compile(r"^(?P<base>.+)-seed(?P<seed>\d+)$")
 
 
 def split_seed(name: str) -> tuple[str, int | None]:
-    """``"hdao-seed3"`` -> ``("hdao", 3)``; any other name -> ``(name, None)``."""
+    """``"hdao-seed3"`` -> ``("hdao", 3)``, ``"hdao-seed3+shield"`` -> ``("hdao+shield",
+    3)``; any other name -> ``(name, None)``."""
+    if name.endswith(SHIELD_SUFFIX):
+        base, seed = split_seed(name.removesuffix(SHIELD_SUFFIX))
+        return base + SHIELD_SUFFIX, seed
     m = _SEED_SUFFIX.match(name)
     if m and m["base"] in SEEDED:
         return m["base"], int(m["seed"])
@@ -128,12 +144,38 @@ def seed_methods(models: Path | None = None) -> list[str]:
                        if p.name[4:].isdigit())  # fmt: skip
         out += [f"{m}-seed{s}" for s in seeds if seed_policy_path(m, s, root).with_suffix(
             ".json").exists()]  # fmt: skip
-    return out
+    shielded = [f"{n}{SHIELD_SUFFIX}" for n in out if split_seed(n)[0] in SHIELDED]
+    return out + shielded
+
+
+def make_shielded(primary: str, **shield: Any) -> Controller:
+    """``primary`` (a method name) under the safety layer with the ``apf`` fallback;
+    ``shield``: :class:`~auvctl.control.shield.ShieldConfig` fields (m, s)."""
+    from auvctl.control.shield import Shield, ShieldConfig
+
+    try:
+        cfg = ShieldConfig(**shield)
+    except TypeError as exc:
+        raise TypeError(f"not a safety-layer setting ({exc})") from None
+    inner = resolve(primary).make()  # MethodUnavailable propagates: no weights, no layer
+    ctrl = Shield(inner, resolve(SHIELD_FALLBACK).make(), cfg)
+    ctrl.name = primary + SHIELD_SUFFIX  # type: ignore[misc]
+    sha = getattr(inner, "weights_sha256", None)
+    if sha is not None:
+        ctrl.weights_sha256 = sha  # type: ignore[attr-defined]
+    return ctrl
 
 
 def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
     """The spec of method ``name`` (ValueError for an unknown name).  ``METHOD-seedS`` is
-    a learned method with the policy of its training seed S."""
+    a learned method with the policy of its training seed S; ``METHOD+shield`` is METHOD
+    under the safety layer."""
+    if name.endswith(SHIELD_SUFFIX) and len(name) > len(SHIELD_SUFFIX):
+        primary = name[: -len(SHIELD_SUFFIX)]
+        if primary.endswith(SHIELD_SUFFIX):
+            raise ValueError(f"unknown method {name!r}: a method takes the safety layer once")
+        resolve(primary)  # an unknown primary is an unknown method
+        return MethodSpec(name, _SHIELD_TARGET, {"primary": primary, **(options or {})})
     methods = available_methods()
     base, seed = split_seed(name)
     if name not in methods and seed is not None and base in methods:
