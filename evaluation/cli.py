@@ -34,7 +34,8 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         "--methods",
         default="all",
         help="comma-separated method names, or all; METHOD-seedS runs a learned method's "
-        "training seed S, and seeds runs every shipped seed of every learned method",
+        "training seed S, seeds runs every shipped seed of every learned method, and "
+        "METHOD+shield runs METHOD under the safety layer (docs/controllers.md)",
     )
     sp.add_argument("--seed", type=_positive_int, default=2026, help="base seed (default 2026)")
     sp.add_argument("--out", default="runs/latest", help="output folder (default runs/latest)")
@@ -209,7 +210,7 @@ def method_options(items: list[str], methods: list[str]) -> dict[str, dict[str, 
 
 def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:
     """``--methods``: ``all`` (every method), ``seeds`` (every shipped training seed of the
-    learned methods) or names, ``METHOD-seedS`` among them."""
+    learned methods) or names, ``METHOD-seedS`` and ``METHOD+shield`` among them."""
     from auvctl.evaluation.compare import parse_list
 
     if text.strip() == "seeds":
@@ -285,7 +286,8 @@ def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Names
     sp.add_argument(
         "--methods",
         default="all",
-        help="comma-separated method names (METHOD-seedS for a shipped training seed), or all",
+        help="comma-separated method names (METHOD-seedS for a shipped training seed, "
+        "METHOD+shield under the safety layer), or all",
     )
     sp.add_argument(
         "--method-option",

@@ -309,6 +309,14 @@ def latex_table(summary: list[dict[str, Any]], methods: list[str], caption: str,
     return "\n".join(lines)
 
 
+def method_colours(methods: list[str]) -> dict[str, Any]:
+    """One distinct colour per method: tab10, or tab20 beyond ten methods."""
+    import matplotlib.pyplot as plt
+
+    cmap, n = (plt.cm.tab10, 10) if len(methods) <= 10 else (plt.cm.tab20, 20)
+    return {m: cmap(i % n) for i, m in enumerate(methods)}
+
+
 def _radar(summary: list[dict[str, Any]], out: Path) -> None:
     import matplotlib
 
@@ -318,6 +326,7 @@ def _radar(summary: list[dict[str, Any]], out: Path) -> None:
     scen = list(dict.fromkeys(r["scenario"] for r in summary))
     methods = list(dict.fromkeys(r["method"] for r in summary))
     by = {(r["method"], r["scenario"]): r for r in summary}
+    colours = method_colours(methods)
     k = len(RADAR_AXES)
     ang = np.linspace(0, 2 * np.pi, k, endpoint=False)
     fig = plt.figure(figsize=(5.2 * len(scen), 6.2))
@@ -332,8 +341,9 @@ def _radar(summary: list[dict[str, Any]], out: Path) -> None:
                 float(np.clip(f(r[key]), 0, 1)) if not math.isnan(r[key]) else 0.0
                 for _, key, f, _ in RADAR_AXES
             ]
-            ax.plot(np.r_[ang, ang[0]], np.r_[vals, vals[0]], label=paper.LABELS.get(m, m))
-            ax.fill(np.r_[ang, ang[0]], np.r_[vals, vals[0]], alpha=0.1)
+            c = colours[m]
+            ax.plot(np.r_[ang, ang[0]], np.r_[vals, vals[0]], color=c, label=paper.LABELS.get(m, m))
+            ax.fill(np.r_[ang, ang[0]], np.r_[vals, vals[0]], color=c, alpha=0.1)
             raw_lines.append(
                 paper.LABELS.get(m, m)
                 + ": "
@@ -380,6 +390,7 @@ def _trajectories(folder: Path, summary: list[dict[str, Any]]) -> bool:
     tdir = folder / "trajectories"
     if not tdir.exists():
         return False
+    colours = method_colours(methods)
     fig, axes = plt.subplots(1, len(scen), figsize=(5.2 * len(scen), 5.4), squeeze=False)
     drawn = False
     for j, s in enumerate(scen):
@@ -392,7 +403,7 @@ def _trajectories(folder: Path, summary: list[dict[str, Any]]) -> bool:
             with np.load(f, allow_pickle=False) as d:
                 x, obs, rad = d["x"], d["obstacle_pos"], d["obstacle_radius"]
                 start, goal = d["start"], d["goal"]
-            ax.plot(x[:, 1], x[:, 0], lw=1.4, label=paper.LABELS.get(m, m))
+            ax.plot(x[:, 1], x[:, 0], lw=1.4, color=colours[m], label=paper.LABELS.get(m, m))
             if not obstacles_drawn:
                 for q in range(obs.shape[1]):
                     tr = obs[:, q]

@@ -18,7 +18,7 @@ import numpy as np
 
 from auvctl.evaluation import paper
 from auvctl.evaluation.registry import split_seed
-from auvctl.evaluation.report import _seed, load_episodes
+from auvctl.evaluation.report import _seed, load_episodes, method_colours
 from auvctl.evaluation.robustness import SWEEPS, Sweep, level_folder
 from auvctl.evaluation.stats import bootstrap_mean_ci, mcnemar_exact, wilson_interval
 
@@ -135,7 +135,7 @@ def _figure(cells: list[dict], sweeps: list[Sweep], out: Path) -> None:
         return
     fig, axes = plt.subplots(2, len(shown), figsize=(3.2 * len(shown), 5.6), squeeze=False)
     methods = [m for m in dict.fromkeys(c["method"] for c in cells) if split_seed(m)[1] is None]
-    colours = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
+    colours = method_colours(methods)
     for j, sw in enumerate(shown):
         x = np.arange(len(sw.labels))
         for m in methods:

@@ -26,6 +26,24 @@ def _latency(fn: Callable[[], Any], n: int = 2000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def _shielded_latency(ctrl: HDAOController, obs: Any, info: dict[str, Any]) -> float:
+    """One decision under the safety layer at its dearest: both levels, the threat check
+    and the fallback's field and autopilots (``METHOD+shield``, docs/controllers.md)."""
+    from auvctl.baselines.apf.controller import APFController
+    from auvctl.control.shield import Shield
+
+    sh = Shield(ctrl, APFController())
+    sh.reset(0, {})
+
+    def worst() -> None:
+        ctrl._need = True
+        ctrl.decide(obs, info)
+        sh.threatened(info)
+        sh.fallback.act(obs, info)
+
+    return _latency(worst)
+
+
 def _bench_ppo_family(
     method: str, updates: int, overrides: dict[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -64,6 +82,7 @@ def _bench_ppo_family(
                 ctrl.decide(obs, info)
 
             r["decision_us"] = _latency(both)
+            r["shielded_us"] = _shielded_latency(ctrl, obs, info)
             ctrl._need = False
             ctrl._macro = -(10**9)  # keep the high level asleep: no period end, far target
             ctrl.target = (1e6, 1e6, 1e6)
@@ -138,6 +157,8 @@ def bench_train(args: argparse.Namespace | None = None) -> tuple[dict[str, Any],
         res[method] = r
         res[f"{method}_env_steps_per_s"] = r["env_steps_per_s"]  # the headline figures
         extra = f", low level alone {r['low_level_us']:.1f} us" if "low_level_us" in r else ""
+        if method == "hdao":
+            extra += f", under the safety layer at most {r['shielded_us']:.1f} us"
         lines.append(
             f"  {method}: {r['env_steps_per_s']:,.0f} env-steps/s with updates "
             f"(collection alone {r['collect_steps_per_s']:,.0f}/s, "

@@ -147,6 +147,8 @@ def test_bench_train_json():
     assert data["ppo"]["env_steps_per_s"] > 0 and data["ppo"]["decision_us"] > 0
     assert data["ppo_env_steps_per_s"] == data["ppo"]["env_steps_per_s"]
     assert data["hdao_env_steps_per_s"] > 0
+    # under the safety layer a decision adds the threat check and the fallback
+    assert data["hdao"]["shielded_us"] > 0
 
 
 SIM = ["simulate", "--thrust", "3", "--rudder", "0", "--stern", "0", "--duration", "10"]

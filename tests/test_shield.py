@@ -131,3 +131,54 @@ def test_a_shielded_episode_records_its_hand_overs():
     stats = json.loads(row["controller_stats"])
     assert 0.0 <= stats["shield_share"] <= 1.0 and stats["shield_engagements"] >= 0.0
     assert row["method"] == "apf+shield"
+
+
+def _table_script(*args):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "shield_table.py"
+    return subprocess.run([sys.executable, str(script), *map(str, args)],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+
+
+def test_the_dev_table_pools_folders_and_refuses_evaluation_seeds(tmp_path):
+    from auvctl.evaluation.compare import CompareSettings, run_compare
+
+    def compare(out, seed):
+        run_compare(CompareSettings(scenarios=["static"], methods=["apf", "apf+shield"], runs=1,
+                                    seed=seed, out=out, workers=1, progress=False,
+                                    trajectory_runs=0), log=lambda m: None)  # fmt: skip
+
+    compare(tmp_path / "a", 5)
+    compare(tmp_path / "b", 6)
+    p = _table_script(tmp_path / "a", tmp_path / "b")
+    assert p.returncode == 0, p.stderr
+    rows = p.stdout.splitlines()[2:]
+    assert [r.split(" | ")[0] for r in rows] == ["| apf", "| apf+shield"]
+    assert rows[1].endswith(" |") and rows[1].split(" | ")[-1].strip(" |") != ""
+    compare(tmp_path / "c", 2026)
+    p = _table_script(tmp_path / "c")
+    assert p.returncode != 0 and "evaluation seed" in p.stderr
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--methods", "nope+shield"], "unknown method 'nope'"),
+        (
+            ["--methods", "apf+shield", "--method-option", "apf+shield.clearance=-1"],
+            "clearance must be a number >= 0",
+        ),
+        (
+            ["--methods", "apf+shield", "--method-option", "apf+shield.gain=1"],
+            "not a safety-layer setting",
+        ),
+    ],
+)
+def test_bad_shield_input_is_one_line(args, match, tmp_path):
+    from conftest import assert_user_error
+
+    assert_user_error(["compare", "--runs", "1", "--scenarios", "static", "--out",
+                       str(tmp_path / "o"), *args], tmp_path, match)  # fmt: skip
