@@ -69,8 +69,10 @@ robustness: setup
 	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT)
 	$(VENV)/bin/auvctl robustness --out $(ROBUSTNESS_OUT) --sweeps $(DR_SWEEPS) --methods $(DR_METHODS)
 
+# every learned method with and without the safety layer, on compare's episodes
+SHIELD_METHODS = $(subst $(space),$(comma),$(foreach m,$(LEARNED),$(m) $(m)+shield))
 # the committed results: main comparison, every training seed on the same episodes
-# (across-seed claims), held-out runs, Fig. 5 curves of every learned method, README tables
+# (across-seed claims), held-out runs, the safety layer on every learned method, Fig. 5 curves of every learned method, README tables
 # (results/ is made anew: a folder made by other code is never resumed into; the
 # robustness tier in results/robustness is kept: make robustness)
 results: setup
@@ -79,6 +81,8 @@ results: setup
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods seeds --trajectories 0 \
 	  --out results/seeds --no-progress
 	$(MAKE) heldout HELDOUT_OUT=results/heldout
+	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods $(SHIELD_METHODS) \
+	  --trajectories 0 --out results/shield --no-progress
 	for m in $(LEARNED) hdao-dr; do \
 	  $(VENV)/bin/auvctl plot curves models/$$m/curves/seed* --out results/fig5_curves_$$m.png || exit 1; \
 	done

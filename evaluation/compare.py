@@ -299,7 +299,11 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
     unavailable: dict[str, str] = {}
     weights: dict[str, str | None] = {}
     for name in s.methods:
-        spec = resolve(name, (s.method_options or {}).get(name))
+        given = (s.method_options or {}).get(name)
+        try:
+            spec = resolve(name, given)
+        except ValueError as exc:  # an unknown name, or an option the name already sets
+            raise UserError(str(exc)) from None
         try:
             ctrl = spec.make()
             weights[name] = getattr(ctrl, "weights_sha256", None)
@@ -309,7 +313,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
             unavailable[name] = str(exc)
             log(str(exc))
         except (TypeError, ValueError) as exc:  # an option the method does not take
-            if not spec.options:
+            if not given:
                 raise
             raise UserError(f"--method-option for {name}: {exc}") from None
 

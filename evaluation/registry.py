@@ -134,7 +134,8 @@ def split_seed(name: str) -> tuple[str, int | None]:
 
 
 def seed_methods(models: Path | None = None) -> list[str]:
-    """``METHOD-seedS`` for every shipped seed policy of every learned method, in order."""
+    """``METHOD-seedS`` for every shipped seed policy of every learned method, in order,
+    then ``METHOD-seedS+shield`` for those of the methods in :data:`SHIELDED`."""
     from auvctl.training.models import models_dir, seed_policy_path
 
     root = models or models_dir()
@@ -175,6 +176,8 @@ def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
         if primary.endswith(SHIELD_SUFFIX):
             raise ValueError(f"unknown method {name!r}: a method takes the safety layer once")
         resolve(primary)  # an unknown primary is an unknown method
+        if options and "primary" in options:
+            raise ValueError(f"{name}: its method is named by the name, not by an option")
         return MethodSpec(name, _SHIELD_TARGET, {"primary": primary, **(options or {})})
     methods = available_methods()
     base, seed = split_seed(name)

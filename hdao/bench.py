@@ -26,19 +26,21 @@ def _latency(fn: Callable[[], Any], n: int = 2000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def _shielded_latency(ctrl: HDAOController, obs: Any, info: dict[str, Any]) -> float:
+def _shielded_latency(ctrl: HDAOController, obs: Any, info: dict[str, Any], config: Any) -> float:
     """One decision under the safety layer at its dearest: both levels, the threat check
     and the fallback's field and autopilots (``METHOD+shield``, docs/controllers.md)."""
     from auvctl.baselines.apf.controller import APFController
     from auvctl.control.shield import Shield
 
     sh = Shield(ctrl, APFController())
-    sh.reset(0, {})
+    world = {**info, "config": config}
+    sh.reset(0, world)
 
-    def worst() -> None:
+    def worst() -> None:  # the step the fallback takes over
         ctrl._need = True
         ctrl.decide(obs, info)
         sh.threatened(info)
+        sh.fallback.reset(0, world)
         sh.fallback.act(obs, info)
 
     return _latency(worst)
@@ -82,7 +84,7 @@ def _bench_ppo_family(
                 ctrl.decide(obs, info)
 
             r["decision_us"] = _latency(both)
-            r["shielded_us"] = _shielded_latency(ctrl, obs, info)
+            r["shielded_us"] = _shielded_latency(ctrl, obs, info, core.config)
             ctrl._need = False
             ctrl._macro = -(10**9)  # keep the high level asleep: no period end, far target
             ctrl.target = (1e6, 1e6, 1e6)

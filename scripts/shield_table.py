@@ -2,8 +2,8 @@
 
     python scripts/shield_table.py runs/shield/dev-777 runs/shield/dev-778
 
-pools the folders' episodes per method (the folders must hold different episodes: other
-base seeds) and prints one row per method: Avoid % per scenario, mean total rudder
+pools the folders' episodes per method (the folders must hold other base seeds and the
+same method options) and prints one row per method: Avoid % per scenario, mean total rudder
 variation (deg) and mission time (s) over successful runs, collisions / other failures,
 and the share of steps the safety layer's fallback flew. It refuses compare's and the
 held-out base seeds (2026, 9001): the layer is tuned on development seeds only.
@@ -22,10 +22,14 @@ SCENARIOS = ("static", "low-speed", "high-speed")
 RESERVED = {2026, 9001}
 
 
-def _rows(folder: Path) -> list[dict[str, str]]:
+def _meta(folder: Path) -> dict:
     meta = json.loads((folder / "run.json").read_text())
     if int(meta["base_seed"]) in RESERVED:
         sys.exit(f"{folder}: base seed {meta['base_seed']} is an evaluation seed; use dev seeds")
+    return meta
+
+
+def _rows(folder: Path) -> list[dict[str, str]]:
     with open(folder / "episodes.csv", newline="") as fh:
         return list(csv.DictReader(fh))
 
@@ -36,6 +40,12 @@ def _mean(xs: list[float]) -> float:
 
 def table(folders: list[Path]) -> list[str]:
     """The header and one markdown row per method, in the folders' order."""
+    metas = [_meta(f) for f in folders]
+    seeds = [m["base_seed"] for m in metas]
+    if len(set(seeds)) != len(seeds):
+        sys.exit(f"base seeds {seeds}: pool folders of different base seeds (other episodes)")
+    if any(m.get("method_options") != metas[0].get("method_options") for m in metas):
+        sys.exit("the folders ran the methods with different --method-option settings")
     by: dict[str, list[dict[str, str]]] = defaultdict(list)
     for f in folders:
         for r in _rows(f):

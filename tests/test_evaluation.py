@@ -61,7 +61,7 @@ def test_small_compare_writes_every_file(tmp_path):
         assert (tmp_path / "a" / f).stat().st_size > 0, f
     assert (tmp_path / "a" / "trajectories" / "apf" / "static" / "run0000.npz").exists()
     tex = (tmp_path / "a" / "table4.tex").read_text()
-    assert "not run here: HDAO, HDAO (paper), RMPC, C-APF-TD3" in tex
+    assert "not run here: HDAO, HDAO (paper), HDAO + safety layer, RMPC, C-APF-TD3" in tex
     assert "APF" in (tmp_path / "a" / "table_all.tex").read_text()
 
 

@@ -58,6 +58,11 @@ def test_shield_config_is_checked():
         {"engage_cti": 0.0},
         {"engage_cti": 1.5},
         {"boundary_margin": math.inf},
+        {"boundary_margin": -1.0},  # off is null, not a negative margin
+        {"clearance": True},
+        {"engage_cti": True},
+        {"hold": 1e308},
+        {"clearance": 10**400},
     ]
     for bad in bad_settings:
         with pytest.raises(ValueError, match="shield: "):
@@ -98,6 +103,11 @@ def test_shield_hands_over_holds_and_hands_back():
     stats = sh.episode_stats()
     assert stats["shield_engagements"] == 1.0
     assert stats["shield_share"] == pytest.approx(10 / 14)
+    # a reset without the world's configuration forgets the last episode's box
+    sh.reset(0, {"config": type("C", (), {"scenario": get_scenario("static")})()})
+    assert np.isfinite(sh._box).all()
+    sh.reset(0, {})
+    assert np.isnan(sh._box).all() and not sh.engaged
     # a CTI trigger, when asked for
     cti = Shield(_Const(0.0), _Const(1.0), ShieldConfig(engage_cti=0.5))
     cti.reset(0, {})
@@ -161,6 +171,8 @@ def test_the_dev_table_pools_folders_and_refuses_evaluation_seeds(tmp_path):
     compare(tmp_path / "c", 2026)
     p = _table_script(tmp_path / "c")
     assert p.returncode != 0 and "evaluation seed" in p.stderr
+    p = _table_script(tmp_path / "a", tmp_path / "a")  # the same episodes twice
+    assert p.returncode != 0 and "different base seeds" in p.stderr
 
 
 @pytest.mark.parametrize(
@@ -169,7 +181,17 @@ def test_the_dev_table_pools_folders_and_refuses_evaluation_seeds(tmp_path):
         (["--methods", "nope+shield"], "unknown method 'nope'"),
         (
             ["--methods", "apf+shield", "--method-option", "apf+shield.clearance=-1"],
-            "clearance must be a number >= 0",
+            "clearance must be a number in [0, 10000], got -1",
+        ),
+        (
+            ["--methods", "apf+shield", "--method-option", "apf+shield.primary=rmpc"],
+            "named by the name",
+        ),
+        (["--methods", "hdao+shield+shield"], "takes the safety layer once"),
+        (["--methods", "apf,+shield"], "unknown method '+shield'"),
+        (
+            ["--methods", "apf+shield", "--method-option", "apf+shield.hold=1e308"],
+            "hold must be a number",
         ),
         (
             ["--methods", "apf+shield", "--method-option", "apf+shield.gain=1"],

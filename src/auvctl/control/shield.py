@@ -7,8 +7,9 @@ velocity (NED) for ``look_ahead`` seconds:
 
 * an obstacle: the surface clearance (m) at the closest point of approach within the
   look-ahead falls below ``clearance``;
-* the workspace: the vehicle comes within ``boundary_margin`` (m) of a face of the
-  mission box within the look-ahead (the box is known: it is the mission's);
+* the workspace: where the vehicle will be after the look-ahead lies within
+  ``boundary_margin`` (m) of a face of the mission box, or beyond it (the box is convex,
+  so this covers the whole straight path; the box is the mission's, known);
 * optionally the paper's Collision Threat Index of the most threatening obstacle
   (``info["cti_max"]``) reaches ``engage_cti``.
 
@@ -39,20 +40,36 @@ class ShieldConfig:
 
     clearance: float = 2.5  # m: engage if the predicted CPA clearance falls below this
     look_ahead: float = 5.0  # s: closest approaches and boundaries within this time count
-    boundary_margin: float | None = 1.0  # m from the mission box's faces (None: off)
+    boundary_margin: float | None = 1.0  # m from the box's faces at the look-ahead (None: off)
     engage_cti: float | None = None  # engage also at this CTI or more (None: off)
     hold: float = 2.0  # s: the fallback keeps control at least this long
 
     def __post_init__(self) -> None:
-        for name in ("clearance", "look_ahead", "hold"):
+        for name in ("clearance", "look_ahead", "hold", "boundary_margin"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"shield: {name} must be a number >= 0, got {v!r}")
-        m, c = self.boundary_margin, self.engage_cti
-        if m is not None and not (isinstance(m, int | float) and math.isfinite(m)):
-            raise ValueError(f"shield: boundary_margin must be a number (m) or null, got {m!r}")
-        if c is not None and not (isinstance(c, int | float) and 0.0 < c <= 1.0):
-            raise ValueError(f"shield: engage_cti must be in (0, 1] or null, got {c!r}")
+            if v is None and name == "boundary_margin":
+                continue
+            if not (_number(v) and 0.0 <= v <= LIMIT):
+                raise ValueError(
+                    f"shield: {name} must be a number in [0, {LIMIT:g}], got {repr(v)[:40]}"
+                )
+        c = self.engage_cti
+        if c is not None and not (_number(c) and 0.0 < c <= 1.0):
+            raise ValueError(f"shield: engage_cti must be in (0, 1] or null, got {repr(c)[:40]}")
+
+
+#: the largest setting accepted (m or s): larger ones mean nothing in a 120 m box
+LIMIT = 1e4
+
+
+def _number(v: Any) -> bool:
+    """A finite int or float (not a bool, not an int too large for a float)."""
+    if not isinstance(v, int | float) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 @njit(cache=True)
@@ -118,6 +135,7 @@ class Shield(Controller):
     def reset(self, seed: int, world: dict[str, Any]) -> None:
         cfg = world.get("config")
         self._seed, self._world_config = seed, cfg
+        self.dt, self.auv_radius, self._box = 0.1, 0.8, np.full(6, np.nan)  # no box: unchecked
         if cfg is not None:
             sc = cfg.scenario
             self.dt, self.auv_radius = sc.dt, sc.auv_radius
