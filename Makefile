@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean python-versions
+.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean python-versions tune ledger confirm
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
@@ -19,6 +19,8 @@ help:
 	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
 	@echo "make bench     print performance figures"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
+	@echo "make tune      equal-budget Optuna studies of ppo, hdao, capf-td3 (resumable, hours)"
+	@echo "make confirm   the confirmatory protocol on sealed episodes into results/confirm"
 	@echo "make python-versions  the train-free install on other Pythons (PYTHONS=...)"
 
 setup: $(STAMP)
@@ -120,3 +122,24 @@ weights: setup
 	done
 	$(VENV)/bin/auvctl train hdao-dr --seeds $(subst $(space),$(comma),$(DR_SEEDS)) --resume
 	$(VENV)/bin/auvctl ship hdao-dr $(foreach s,$(DR_SEEDS),runs/train/hdao-dr-seed$(s))
+
+# Equal-budget tuning (docs/tuning.md): the same counted trials and the same CPU seconds of
+# training per trial for every tuned method, round-robin, on the tune-eval seeds; resumes
+# from TUNE_STORAGE (a study interrupted anywhere continues; results/tuning/study.db is the
+# committed copy a fresh clone resumes from).  Then the ledger in results/tuning.
+TUNE_TRIALS  ?= 24
+TUNE_CPU     ?= 240
+TUNE_STORAGE ?= runs/tune/study.db
+tune: setup
+	@test -f $(TUNE_STORAGE) || ! test -f results/tuning/study.db || \
+	  { mkdir -p $(dir $(TUNE_STORAGE)) && cp results/tuning/study.db $(TUNE_STORAGE); }
+	$(VENV)/bin/auvctl tune ppo,hdao,capf-td3 --trials $(TUNE_TRIALS) --cpu-budget $(TUNE_CPU) \
+	  --storage $(TUNE_STORAGE)
+	$(MAKE) ledger
+ledger: setup
+	$(VENV)/bin/auvctl tune --ledger results/tuning --storage $(TUNE_STORAGE)
+
+# The confirmatory protocol (docs/protocol.md): sealed episodes, resumable; every run is
+# appended to results/confirm/history.jsonl
+confirm: setup
+	$(VENV)/bin/auvctl confirm --out results/confirm

@@ -33,9 +33,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "rank your compare runs with the committed methods, on the same episodes",
         "auvctl.evaluation.leaderboard:register",
     ),
+    "confirm": (
+        "the confirmatory protocol on sealed episodes: verdicts, Holm, power (make confirm)",
+        "auvctl.evaluation.confirm:register",
+    ),
     "robustness": (
         "every method under graded faults and sensing: degradation tables and figures",
         "auvctl.evaluation.cli:register_robustness",
+    ),
+    "tune": (
+        "equal-budget hyperparameter search on Optuna (resumable studies, tuning ledger)",
+        "auvctl.evaluation.tune:register",
     ),
     "train": (
         "train a learned method (resumable, safe checkpoints)",

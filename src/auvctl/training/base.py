@@ -31,6 +31,11 @@ from auvctl.training.runlog import EVAL_COLUMNS, append_row, resume_identity
 BASE_STATE = ("wall_s", "best_success")
 
 
+class StopTraining(Exception):
+    """Raised by an evaluation callback to end training early (e.g. a tuning trial's CPU
+    budget is spent); the caller exports what it needs (:meth:`TrainerBase.export_policy`)."""
+
+
 class TrainerBase(ABC):
     """A resumable trainer writing into ``out``; ``cfg`` is a frozen configuration dataclass
     with ``as_dict``/``from_dict``, ``seed``, ``total_steps`` and ``torch_threads``."""
@@ -46,6 +51,10 @@ class TrainerBase(ABC):
         self.wall = 0.0  # s of training (evaluations excluded where the trainer can)
         self.best_success = -1.0  # mean train-eval success of best_policy
         self.tensorboard: Any = None  # a SummaryWriter once enable_tensorboard is called
+        #: called as ``f(evaluation_index, env_steps, mean_success)`` after every periodic
+        #: evaluation; may raise :class:`StopTraining` (or a tuner's prune signal)
+        self.evaluation_callbacks: list[Callable[[int, int, float], None]] = []
+        self.evaluations = 0  # periodic evaluations in this process
 
     def enable_tensorboard(self, logdir: Path) -> None:
         """Also log the curves to TensorBoard in ``logdir`` (needs the ``tensorboard``
@@ -138,6 +147,9 @@ class TrainerBase(ABC):
         if mean_success > self.best_success:
             self.best_success = mean_success
             self.export_policy("best_policy")
+        self.evaluations += 1
+        for callback in self.evaluation_callbacks:
+            callback(self.evaluations, self.env_steps, mean_success)
         return mean_success
 
     def save(self, name: str = "checkpoint") -> Path:

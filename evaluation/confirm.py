@@ -1,0 +1,235 @@
+"""``auvctl confirm`` (``make confirm``): the confirmatory protocol, run once on sealed
+episodes, into ``results/confirm/``.
+
+1. The protocol (:mod:`auvctl.evaluation.protocol`) is read and checked; the sealed base
+   seed is derived from the episode code, every shipped tensor and the protocol file.
+2. Every training seed's policy of every seeded method, and each method without seeds,
+   plays ``episodes.nominal`` sealed episodes per scenario (``nominal/``); the held-out
+   methods' seeds play ``episodes.heldout`` per scenario under every other held-out
+   condition, each condition on its own derived seed (``heldout/CONDITION/``).  Both are
+   ``auvctl compare`` folders: resumable (rerun ``make confirm``), with progress.
+3. The hypotheses are decided (:mod:`auvctl.evaluation.confirm_stats`): ``verdicts.md``
+   and ``verdicts.csv`` (estimate, interval, raw and Holm-adjusted p, power at the margin,
+   the verdict, what would decide an inconclusive one), the secondary per-episode tests of
+   the shipped policies, ``confirm.json`` (the sealed inputs), and one line appended to
+   ``history.jsonl`` (date, commit, digests, seed, every verdict): repeated looks show.
+
+``--plan PILOT`` instead reads a development-seed compare folder (``auvctl compare --seed
+777 --methods seeds,rmpc,apf,...``) and writes the power analysis that chose the episode
+counts (``evaluation/protocol_power.csv``); it never touches the sealed episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from auvctl.errors import UserError
+from auvctl.evaluation.protocol import Protocol
+
+SHIELD = "+shield"
+
+
+def policies(method: str, models: Path) -> list[str]:
+    """Registry names of ``method``'s training-seed policies (``hdao-seed3+shield``)."""
+    base = method.removesuffix(SHIELD)
+    suffix = SHIELD if method.endswith(SHIELD) else ""
+    seeds = sorted(int(p.name[4:]) for p in (models / base / "seeds").glob("seed*")
+                   if p.name[4:].isdigit() and (p / "policy.safetensors").exists())  # fmt: skip
+    return [f"{base}-seed{s}{suffix}" for s in seeds]
+
+
+def plan_methods(p: Protocol, models: Path) -> dict[str, list[str]]:
+    """Method -> the policies it enters with (refused below the protocol's seed count)."""
+    out: dict[str, list[str]] = {}
+    for m in p.seeded:
+        pols = policies(m, models)
+        if len(pols) < p.min_seeds:
+            raise UserError(
+                f"{m} has {len(pols)} training seeds in {models}; the protocol needs "
+                f"{p.min_seeds} (auvctl train {m.removesuffix(SHIELD)} --seeds 0-4, then ship)"
+            )
+        out[m] = pols
+    for m in p.fixed:
+        out[m] = [m]
+    return out
+
+
+def _shipped(p: Protocol) -> list[str]:
+    """The shipped policies of the seeded methods (the secondary tests)."""
+    return list(p.seeded)
+
+
+def run_episodes(
+    p: Protocol, seed: int, out: Path, models: Path, workers: int, progress: bool,
+    log: Callable[[str], None],
+) -> None:  # fmt: skip
+    """Play (or resume) every sealed episode of the protocol into ``out``."""
+    from auvctl.evaluation.compare import CompareSettings, run_compare
+    from auvctl.evaluation.conditions import condition_overrides
+    from auvctl.evaluation.protocol import condition_seed
+    from auvctl.world.scenarios import SCENARIOS
+
+    plan = plan_methods(p, models)
+    names = [n for m in plan.values() for n in m] + _shipped(p)
+    log(f"confirm: {len(names)} policies x {p.episodes} episodes per scenario (nominal)")
+    run_compare(
+        CompareSettings(
+            scenarios=list(SCENARIOS), methods=list(dict.fromkeys(names)), runs=p.episodes,
+            seed=seed, out=out / "nominal", workers=workers, trajectory_runs=0,
+            progress=progress, purpose="confirm",
+        ),
+        log,
+    )  # fmt: skip
+    held = [n for m in p.heldout_methods for n in plan[m]]
+    for c in p.conditions:
+        if c == "nominal":
+            continue
+        log(f"confirm: held-out {c}: {len(held)} policies x {p.heldout_episodes} episodes")
+        run_compare(
+            CompareSettings(
+                scenarios=list(SCENARIOS), methods=held, runs=p.heldout_episodes,
+                seed=condition_seed(seed, c), out=out / "heldout" / c, workers=workers,
+                trajectory_runs=0, progress=progress, purpose="confirm",
+                scenario_overrides=condition_overrides(c), condition=c,
+            ),
+            log,
+        )  # fmt: skip
+
+
+def _rows(folder: Path) -> list[dict[str, Any]]:
+    from auvctl.evaluation.report import load_episodes
+
+    return load_episodes(folder)
+
+
+def decide(
+    p: Protocol, plan: dict[str, list[str]], rows_of: Callable[[str], list[dict[str, Any]]]
+) -> list[Any]:
+    """Every comparison of every hypothesis, Holm-adjusted, with its verdict."""
+    import dataclasses
+
+    from auvctl.evaluation import confirm_stats as cs
+
+    comps = []
+    for h in p.hypotheses:
+        for cond in h.conditions:
+            rows = rows_of(cond)
+            a = cs.scores(rows, plan[h.a], h.scenarios, h.metric, h.a in p.seeded)
+            for b_name in h.b or (None,):
+                b = (cs.scores(rows, plan[b_name], h.scenarios, h.metric, b_name in p.seeded)
+                     if b_name else None)  # fmt: skip
+                margin = p.margins[h.metric]
+                r = cs.compare(a, b, h.value, h.kind, h.metric, margin, p.alpha)
+                comps.append(cs.Comparison(
+                    hypothesis=h.id, family=h.family, kind=h.kind, metric=h.metric, a=h.a,
+                    b=b_name or f"{h.value:g}", condition=cond, margin=margin,
+                    seeds_a=a.pooled.size, seeds_b=b.pooled.size if b else 0,
+                    per_scenario=cs.per_scenario(a, b, h.value, h.metric, h.scenarios, p.alpha),
+                    **r,
+                ))  # fmt: skip
+    comps = cs.adjust(comps, p.alpha)
+    out = []
+    for c in comps:
+        if c.verdict == "inconclusive":
+            h = next(x for x in p.hypotheses if x.id == c.hypothesis)
+            rows = rows_of(c.condition)
+            a = cs.scores(rows, plan[h.a], h.scenarios, h.metric, h.a in p.seeded)
+            b = (cs.scores(rows, plan[c.b], h.scenarios, h.metric, c.b in p.seeded)
+                 if h.b else None)  # fmt: skip
+            c = dataclasses.replace(
+                c, decide=cs.what_decides(a, b, c.delta, c.margin, p.alpha, p.power_target)
+            )
+        out.append(c)
+    return out
+
+
+def secondary(p: Protocol, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The shipped policies' paired per-episode tests (nominal episodes), Holm within the
+    same families; labelled secondary wherever shown."""
+    import numpy as np
+
+    from auvctl.evaluation import confirm_stats as cs
+
+    by = {(r["method"], r["scenario"], int(r["run"])): r for r in rows}
+    out = []
+    for h in p.hypotheses:
+        if h.conditions != ("nominal",) or h.kind == "at-least":
+            continue
+        for b in h.b:
+            d = []
+            for (m, s, i), ra in by.items():
+                rb = by.get((b, s, i))
+                if m != h.a or s not in h.scenarios or rb is None:
+                    continue
+                if h.metric == "success":
+                    d.append(float(bool(ra["success"])) - float(bool(rb["success"])))
+                elif ra["success"] and rb["success"]:
+                    d.append(float(rb[h.metric]) - float(ra[h.metric]))
+            mean, ps, pr = cs.paired_test(np.array(d), h.kind, p.margins[h.metric])
+            out.append({"hypothesis": h.id, "family": h.family, "a": h.a, "b": b,
+                        "metric": h.metric, "pairs": len(d), "mean": mean,
+                        "p_support": ps, "p_refute": pr})  # fmt: skip
+    for fam in dict.fromkeys(r["family"] for r in out):
+        idx = [i for i, r in enumerate(out) if r["family"] == fam]
+        sup = cs.holm([out[i]["p_support"] for i in idx], p.alpha)
+        ref = cs.holm([out[i]["p_refute"] for i in idx], p.alpha)
+        for i, s_, r_ in zip(idx, sup, ref, strict=True):
+            out[i].update(p_support_adj=s_, p_refute_adj=r_, verdict="supported" if s_ < p.alpha
+                          else "refuted" if r_ < p.alpha else "inconclusive")  # fmt: skip
+    return out
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument("--out", default="results/confirm", help="folder (results/confirm)")
+    sp.add_argument("--models", default=None, help="the models folder (default: the shipped)")
+    sp.add_argument("--workers", type=int, default=0, help="worker processes (default: cores)")
+    sp.add_argument("--no-progress", action="store_true", help="plain lines, no progress bar")
+    sp.add_argument(
+        "--plan",
+        metavar="PILOT",
+        default=None,
+        help="write the power analysis from a development-seed compare folder",
+    )
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    from auvctl.evaluation.confirm_report import append_history, write_outputs
+    from auvctl.evaluation.protocol import load_protocol, sealed_inputs
+    from auvctl.training.models import models_dir
+
+    models = Path(args.models) if args.models else models_dir()
+    try:
+        p = load_protocol()
+    except (ValueError, KeyError) as exc:
+        raise UserError(f"evaluation/protocol.toml: {exc}") from None
+    if args.workers < 0:
+        raise UserError("--workers must be 0 (one per core) or more")
+    if args.plan is not None:
+        from auvctl.evaluation.confirm_plan import write_plan
+
+        write_plan(p, Path(args.plan), models)
+        return 0
+    inputs = sealed_inputs(models)
+    out = Path(args.out)
+    t0 = time.time()
+    run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)
+    plan = plan_methods(p, models)
+    rows = {"nominal": _rows(out / "nominal")}
+    for c in p.conditions:
+        if c != "nominal":
+            rows[c] = _rows(out / "heldout" / c)
+    comps = decide(p, plan, rows.__getitem__)
+    sec = secondary(p, rows["nominal"])
+    meta = {**inputs, "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "episodes": p.episodes, "heldout_episodes": p.heldout_episodes,
+            "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
+    write_outputs(out, p, comps, sec, meta)
+    append_history(out, p, comps, meta)
+    print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
+    return 0

@@ -1,0 +1,400 @@
+"""``auvctl tune METHOD[,METHOD...]``: equal-budget hyperparameter search on Optuna.
+
+One study per method in one SQLite file (``--storage``), so a study resumes after a kill
+or the end of a session: a trial that was running is marked failed by Optuna's heartbeat
+and retried once with the same parameters.  A trial, top to bottom:
+
+1. sample the family's space (:mod:`auvctl.evaluation.search_space`) with a seeded TPE
+   sampler (the first trial of every study is the method's current defaults);
+2. train with those settings on training seed ``TRIAL_SEED0 + trial number`` (never a
+   shipped seed), until ``--steps`` environment steps or ``--cpu-budget`` CPU seconds,
+   whichever comes first; every periodic evaluation (train-eval seeds) is reported to a
+   median pruner;
+3. score the final policy on ``--episodes`` **tune-eval** episodes per scenario (their own
+   seed range, :mod:`auvctl.seeds`): objective = success % - 0.001 x mean total rudder
+   variation (deg) - 0.0001 x mean mission time (s) over successful episodes, i.e. success
+   first, rudder and then time only as tie-breaks (one episode of 300 is 0.33 points; the
+   rudder term stays below that up to 330 deg).
+
+Several methods tune round-robin (the one with the fewest counted trials goes next), so an
+interrupted run leaves the budgets even.  ``--workers N`` runs N such loops at once on the
+same storage; ``--executor ray`` runs them as Ray tasks (``--ray-address`` or
+``$RAY_ADDRESS``), which must reach the same storage (a shared file or a database URL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from auvctl.errors import UserError
+
+#: tuning trains on training seeds TRIAL_SEED0 + trial number (shipped seeds are 0-4)
+TRIAL_SEED0 = 10
+#: objective weights of the tie-breaks (per deg of rudder, per s of mission time)
+W_RUDDER, W_TIME = 1e-3, 1e-4
+#: tunable methods (their own study each)
+TUNABLE = ("ppo", "hdao", "capf-td3")
+DEFAULT_STORAGE = "runs/tune/study.db"
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """What ``auvctl tune`` was asked to do."""
+
+    methods: tuple[str, ...]
+    trials: int = 24  # per method, hand-tuned history included
+    steps: int | None = None  # per trial; None: the method's training budget
+    cpu_budget: float | None = None  # CPU seconds of training per trial
+    episodes: int = 100  # tune-eval episodes per scenario
+    seed: int = 0  # the samplers' seed
+    storage: str = DEFAULT_STORAGE
+    work: str = "runs/tune"  # trial training folders
+    history: bool = True  # count (and enqueue) the hand-tuned settings of the past
+
+
+def objective_value(success: float, rud_deg: float, time_s: float) -> float:
+    """Success % first; rudder (deg) and mission time (s) only break near-ties."""
+    rud = 0.0 if rud_deg != rud_deg else rud_deg  # NaN (no success): no tie-break
+    tim = 0.0 if time_s != time_s else time_s
+    return 100.0 * success - W_RUDDER * rud - W_TIME * tim
+
+
+def storage_url(text: str) -> str:
+    """A path -> ``sqlite:///`` URL (its folder created); a URL is passed through."""
+    if "://" in text:
+        return text
+    path = Path(text)
+    if path.exists() and not path.is_file():
+        raise UserError(f"--storage {text}: not a file; give a SQLite file or a database URL")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{path.resolve()}"
+
+
+def _sampler_seed(seed: int, method: str) -> int:
+    return (seed * 1_000_003 + zlib.crc32(method.encode())) % 2**31
+
+
+def open_study(settings: TuneSettings, method: str) -> Any:
+    """The study of ``method`` in the storage (created, with its first trials enqueued)."""
+    import warnings
+
+    import optuna
+    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+
+    from auvctl.evaluation.search_space import FAMILY
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    storage = RDBStorage(
+        storage_url(settings.storage),
+        heartbeat_interval=60,
+        grace_period=180,
+        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+    )
+    names = {s.study_name for s in optuna.get_all_study_summaries(storage)}
+    study = optuna.create_study(
+        storage=storage,
+        study_name=method,
+        direction="maximize",
+        load_if_exists=True,
+        sampler=optuna.samplers.TPESampler(
+            seed=_sampler_seed(settings.seed, method), n_startup_trials=8, multivariate=True
+        ),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=3),
+    )
+    if method not in names:
+        _seed_study(study, settings, FAMILY[method] or method)
+    return study
+
+
+def _seed_study(study: Any, settings: TuneSettings, family: str) -> None:
+    """A new study's first trials: the defaults, then the history's in-space settings."""
+    from auvctl.evaluation.search_space import default_params
+    from auvctl.evaluation.tuning_history import in_space_history
+
+    study.set_user_attr("family", family)
+    study.set_user_attr("settings", asdict(settings))
+    study.enqueue_trial(default_params(family), user_attrs={"source": "default"})
+    if settings.history:
+        for entry in in_space_history(study.study_name):
+            study.enqueue_trial(entry["params"], user_attrs={"source": f"history: {entry['name']}"})
+
+
+def counted(study: Any, settings: TuneSettings) -> int:
+    """Trials that count against the budget: finished or pruned, plus the out-of-space
+    hand-tuned history."""
+    from optuna.trial import TrialState
+
+    from auvctl.evaluation.tuning_history import out_of_space_history
+
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
+    extra = len(out_of_space_history(study.study_name)) if settings.history else 0
+    return len(done) + extra
+
+
+def _train(
+    method: str, params: dict[str, Any], trial: Any, s: TuneSettings, log: Callable[[str], None]
+) -> tuple[Path, int, float]:
+    """Train one trial (resuming its folder if a retry finds it); returns the folder, the
+    environment steps reached and the training CPU seconds."""
+    from auvctl.commands.train import trainer_module
+    from auvctl.evaluation.search_space import FAMILY, to_settings
+    from auvctl.training.base import StopTraining
+    from auvctl.training.runlog import configure
+    from auvctl.world.scenarios import SCENARIOS
+
+    sets = to_settings(FAMILY[method] or method, params)
+    seed = TRIAL_SEED0 + trial.number
+    mod = trainer_module(method)
+    cfg = configure(mod.default_config(method), seed, tuple(SCENARIOS), s.steps, sets)
+    key = hashlib.sha256(json.dumps([cfg.as_dict(), s.cpu_budget], sort_keys=True).encode())
+    out = Path(s.work) / method / f"trial-{key.hexdigest()[:12]}"
+    trainer = mod.TRAINER(cfg, out, lambda m: None)
+    if (out / "checkpoint.json").exists():
+        try:
+            trainer.load()
+        except Exception:  # a damaged or foreign folder: train anew
+            import shutil
+
+            shutil.rmtree(out)
+            trainer = mod.TRAINER(cfg, out, lambda m: None)
+    cpu0 = time.process_time()
+
+    def report(index: int, steps: int, success: float) -> None:
+        trial.report(100.0 * success, index)
+        if trial.should_prune():
+            import optuna
+
+            raise optuna.TrialPruned
+        if s.cpu_budget is not None and time.process_time() - cpu0 >= s.cpu_budget:
+            raise StopTraining
+
+    trainer.evaluation_callbacks.append(report)
+    try:
+        trainer.train()
+    except StopTraining:
+        trainer.export_policy("policy")
+    finally:
+        trainer.close()
+        trial.set_user_attr("steps", int(trainer.env_steps))
+        trial.set_user_attr("train_cpu_s", round(time.process_time() - cpu0, 1))
+        trial.set_user_attr("seed", seed)
+    return out, int(trainer.env_steps), time.process_time() - cpu0
+
+
+def score(method: str, policy: Path, episodes: int) -> dict[str, float]:
+    """Success rate, mean rudder (deg) and mission time (s) over successful episodes of
+    ``policy`` on the first ``episodes`` tune-eval episodes per scenario (in this process,
+    so its CPU time is the trial's)."""
+    import numpy as np
+
+    from auvctl.evaluation import runner
+    from auvctl.evaluation.registry import resolve
+    from auvctl.seeds import EVAL_BASE, episode_seed
+    from auvctl.world.scenarios import SCENARIOS, get_scenario
+
+    spec = resolve(method, {"weights": str(policy)})
+    rows = []
+    for sc in SCENARIOS:
+        scen = get_scenario(sc)
+        for i in range(episodes):
+            seed = episode_seed("tune-eval", EVAL_BASE, sc, i)
+            rows.append(runner.run_episode(runner.EpisodeTask(spec, scen, i, seed)).row)
+    runner.clear_cache()
+    ok = [r for r in rows if r["success"]]
+    return {
+        "success": float(np.mean([bool(r["success"]) for r in rows])),
+        "rud_deg": float(np.mean([r["rud_tv_deg"] for r in ok])) if ok else float("nan"),
+        "time_s": float(np.mean([r["time_s"] for r in ok])) if ok else float("nan"),
+    }
+
+
+def run_trial(study: Any, s: TuneSettings, log: Callable[[str], None]) -> None:
+    """One trial of ``study`` (``Study.optimize`` keeps its heartbeat): train, score on
+    tune-eval, report."""
+    import optuna
+
+    from auvctl.evaluation.search_space import FAMILY, suggest
+
+    method = study.study_name
+
+    def objective(trial: Any) -> float:
+        params = suggest(trial, FAMILY[method] or method)
+        cpu0 = time.process_time()
+        try:
+            folder, steps, _ = _train(method, params, trial, s, log)
+            m = score(method, folder / "policy", s.episodes)
+        finally:
+            trial.set_user_attr("cpu_s", round(time.process_time() - cpu0, 1))
+        for k, v in m.items():
+            trial.set_user_attr(k, v)
+        value = objective_value(m["success"], m["rud_deg"], m["time_s"])
+        log(
+            f"tune: {method} trial {trial.number}: objective {value:.2f} (success "
+            f"{100 * m['success']:.1f} %, rudder {m['rud_deg']:.0f} deg, time "
+            f"{m['time_s']:.1f} s; {steps} steps, {time.process_time() - cpu0:.0f} CPU s)"
+        )
+        return value
+
+    def pruned(study: Any, trial: Any) -> None:
+        if trial.state == optuna.trial.TrialState.PRUNED:
+            log(f"tune: {method} trial {trial.number} pruned at its evaluation "
+                f"{max(trial.intermediate_values, default=0)}")  # fmt: skip
+
+    study.optimize(objective, n_trials=1, catch=(), callbacks=[pruned], gc_after_trial=True)
+
+
+def work_loop(s: TuneSettings, log: Callable[[str], None] = print) -> int:
+    """Round-robin over the methods until each has ``s.trials`` counted trials; returns the
+    trials this loop ran."""
+    studies = {m: open_study(s, m) for m in s.methods}
+    t0, ran = time.time(), 0
+    while True:
+        left = {m: s.trials - counted(st, s) for m, st in studies.items()}
+        todo = [m for m in s.methods if left[m] > 0]
+        if not todo:
+            return ran
+        method = min(todo, key=lambda m: (counted(studies[m], s), s.methods.index(m)))
+        run_trial(studies[method], s, log)
+        ran += 1
+        remaining = sum(max(v, 0) for v in left.values()) - 1
+        per = (time.time() - t0) / ran
+        log(
+            f"tune: {ran} trials run here, {remaining} left over {', '.join(s.methods)}; "
+            f"ETA {_hms(per * remaining)} at {_hms(per)} per trial"
+        )
+
+
+def _hms(sec: float) -> str:
+    sec = int(max(sec, 0))
+    return (
+        f"{sec // 3600}h{sec % 3600 // 60:02d}m" if sec >= 3600 else f"{sec // 60}m{sec % 60:02d}s"
+    )
+
+
+def _worker(s: TuneSettings, index: int) -> int:
+    """One loop of ``--workers``; its lines carry its index."""
+    return work_loop(s, lambda m: print(f"[worker {index}] {m}", flush=True))
+
+
+def run_workers(s: TuneSettings, workers: int, executor: str, address: str | None) -> int:
+    """``workers`` loops at once, as local processes or Ray tasks, on the same storage."""
+    for m in s.methods:
+        open_study(s, m)  # created once, before the loops race to create it
+    if executor == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise UserError("--executor ray needs Ray: pip install 'auvctl[ray]'") from None
+        ray.init(address=address or os.environ.get("RAY_ADDRESS"), ignore_reinit_error=True)
+        task = ray.remote(num_cpus=1)(_worker)
+        return sum(ray.get([task.remote(s, i) for i in range(workers)]))
+    if workers == 1:
+        return work_loop(s)
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        return sum(pool.starmap(_worker, [(s, i) for i in range(workers)]))
+
+
+def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    sp.add_argument(
+        "methods", nargs="?", help=f"methods to tune, comma-separated: {', '.join(TUNABLE)}"
+    )
+    sp.add_argument("--trials", type=int, default=24, help="counted trials per method (24)")
+    sp.add_argument("--steps", type=int, default=None, help="environment steps per trial "
+                    "(default: the method's training budget)")  # fmt: skip
+    sp.add_argument(
+        "--cpu-budget",
+        type=float,
+        default=None,
+        metavar="S",
+        help="CPU seconds of training per trial (stops earlier than --steps)",
+    )
+    sp.add_argument(
+        "--episodes",
+        type=int,
+        default=100,
+        help="tune-eval episodes per scenario for the objective (100)",
+    )
+    sp.add_argument("--seed", type=int, default=0, help="the TPE samplers' seed (0)")
+    sp.add_argument(
+        "--storage",
+        default=DEFAULT_STORAGE,
+        help=f"SQLite file or database URL ({DEFAULT_STORAGE})",
+    )
+    sp.add_argument("--work", default="runs/tune", help="trial training folders (runs/tune)")
+    sp.add_argument("--workers", type=int, default=1, help="trial loops at once (1)")
+    sp.add_argument("--executor", default="process", choices=("process", "ray"))
+    sp.add_argument("--ray-address", default=None, help="a Ray cluster (else $RAY_ADDRESS)")
+    sp.add_argument(
+        "--no-history",
+        action="store_true",
+        help="do not count the hand-tuned settings of the past (a user's own study)",
+    )
+    sp.add_argument(
+        "--ledger",
+        metavar="DIR",
+        default=None,
+        help="write the tuning ledger of the storage's studies into DIR and stop",
+    )
+    return run
+
+
+def _check(args: argparse.Namespace) -> tuple[str, ...]:
+    if args.ledger is not None:
+        return ()
+    if not args.methods:
+        raise UserError(f"name the methods to tune ({', '.join(TUNABLE)}) or give --ledger DIR")
+    methods = tuple(dict.fromkeys(m.strip() for m in args.methods.split(",") if m.strip()))
+    bad = [m for m in methods if m not in TUNABLE]
+    if bad or not methods:
+        raise UserError(
+            f"cannot tune {bad[0] if bad else args.methods!r}: tunable methods are "
+            f"{', '.join(TUNABLE)} (the ablations take hdao's tuned settings)"
+        )
+    for name, v, lo in (("--trials", args.trials, 1), ("--episodes", args.episodes, 1),
+                        ("--workers", args.workers, 1), ("--seed", args.seed, 0)):  # fmt: skip
+        if v < lo:
+            raise UserError(f"{name} must be at least {lo}")
+    if args.steps is not None and args.steps < 1:
+        raise UserError("--steps must be at least 1")
+    if args.cpu_budget is not None and not args.cpu_budget > 0:
+        raise UserError("--cpu-budget must be a positive number of seconds")
+    return methods
+
+
+def run(args: argparse.Namespace) -> int:
+    methods = _check(args)
+    try:
+        import optuna  # noqa: F401
+    except ImportError:
+        raise UserError("auvctl tune needs Optuna: pip install 'auvctl[tune]'") from None
+    if args.ledger is not None:
+        from auvctl.evaluation.tuning_ledger import write_ledger
+
+        write_ledger(args.storage, Path(args.ledger))
+        return 0
+    s = TuneSettings(
+        methods=methods, trials=args.trials, steps=args.steps, cpu_budget=args.cpu_budget,
+        episodes=args.episodes, seed=args.seed, storage=args.storage, work=args.work,
+        history=not args.no_history,
+    )  # fmt: skip
+    ran = run_workers(s, args.workers, args.executor, args.ray_address)
+    print(
+        f"tune: {ran} trials run; every study has its {s.trials} counted trials "
+        f"(auvctl tune --ledger results/tuning --storage {s.storage} writes the ledger)"
+    )
+    sys.stdout.flush()
+    return 0
