@@ -44,14 +44,15 @@ test-all: setup lint
 compare: setup
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest --expect results/episodes.csv
 
-# held-out conditions on a base seed never used before (docs/evaluation.md)
-HELDOUT_SEED ?= 9001
+# held-out conditions, each on its own base seed never used before (src/auvctl/seeds.py:
+# HELDOUT_SEEDS; docs/evaluation.md)
 HELDOUT_RUNS ?= 50
 HELDOUT_OUT  ?= runs/heldout
-CONDITIONS   := nominal strong-current more-obstacles cmems-scs
+HELDOUT      := nominal:9001 strong-current:9002 more-obstacles:9003 cmems-scs:9004
 heldout: setup
-	for c in $(CONDITIONS); do \
-	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $(HELDOUT_SEED) \
+	for cs in $(HELDOUT); do \
+	  c=$${cs%%:*}; seed=$${cs##*:}; \
+	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $$seed \
 	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
 	done
 
@@ -75,10 +76,12 @@ robustness: setup
 SHIELD_METHODS = $(subst $(space),$(comma),$(foreach m,$(LEARNED),$(m) $(m)+shield))
 # the committed results: main comparison, every training seed on the same episodes
 # (across-seed claims), held-out runs, the safety layer on every learned method, Fig. 5 curves of every learned method, README tables
-# (results/ is made anew: a folder made by other code is never resumed into; the
+# (results/ is made anew: a folder made by other code is never resumed into; the tuning
+# ledger, the confirmatory runs and the benchmarks are kept, and so is the
 # robustness tier in results/robustness is kept: make robustness)
 results: setup
-	mkdir -p results && find results -mindepth 1 -maxdepth 1 ! -name robustness -exec rm -rf {} +
+	mkdir -p results && find results -mindepth 1 -maxdepth 1 ! -name robustness ! -name tuning ! -name confirm \
+	  ! -name bench.json -exec rm -rf {} +
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out results --no-progress
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --methods seeds --trajectories 0 \
 	  --out results/seeds --no-progress

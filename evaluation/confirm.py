@@ -229,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
     meta = {**inputs, "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "episodes": p.episodes, "heldout_episodes": p.heldout_episodes,
             "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
-    write_outputs(out, p, comps, sec, meta)
     append_history(out, p, comps, meta)
+    write_outputs(out, p, comps, sec, meta)
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

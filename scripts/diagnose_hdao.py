@@ -1,7 +1,7 @@
 """Development diagnostics of a trained HDAO policy (docs/training.md, issue #16).
 
 Episodes are compare's episodes of a development base seed (777 unless ``--seed``), never
-the seeds of the committed tables (2026) or the held-out ones (9001).  Three reports:
+the seeds of the committed tables (auvctl.seeds.TABLE_SEEDS).  Three reports:
 
 * ``weave``: per decision, the heading (rad, NED), the high level's subgoal target and the
   commanded rudder; prints per scenario the mean total heading variation (deg), heading
@@ -120,8 +120,10 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
     ap.add_argument("--beta", type=float, default=0.5, help="filter: weight on the previous")
     args = ap.parse_args()
-    if args.seed in (2026, 9001):
-        ap.error("--seed: 2026 and 9001 are the tables' seeds; diagnose on development seeds")
+    from auvctl.seeds import TABLE_SEEDS
+
+    if args.seed in TABLE_SEEDS:
+        ap.error(f"--seed: {args.seed} is a table's seed; diagnose on development seeds")
     {"weave": weave, "filter": filtered, "pitch": pitch}[args.cmd](args)
 
 

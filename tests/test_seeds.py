@@ -85,3 +85,15 @@ def test_training_tuning_and_ship_draw_only_their_own_purposes():
         text = (ROOT / f).read_text()
         used = set(re.findall(r'episode_seed\(\s*"([a-z-]+)"', text))
         assert used and used <= allowed, (f, used)
+
+
+def test_make_heldout_uses_one_documented_seed_per_condition():
+    from auvctl.evaluation.conditions import CONDITIONS
+    from auvctl.seeds import HELDOUT_SEEDS
+
+    line = next(ln for ln in (ROOT / "Makefile").read_text().splitlines()
+                if ln.startswith("HELDOUT ") or ln.startswith("HELDOUT  "))  # fmt: skip
+    pairs = dict(p.split(":") for p in line.split(":=", 1)[1].split())
+    assert {c: int(s) for c, s in pairs.items()} == HELDOUT_SEEDS
+    assert set(HELDOUT_SEEDS) <= set(CONDITIONS)
+    assert len(set(HELDOUT_SEEDS.values())) == len(HELDOUT_SEEDS)

@@ -31,20 +31,26 @@ PURPOSES = {"compare": 0, "train": 1, "train-eval": 2, "tune-eval": 3, "confirm"
 PAPER_SEED = 2026
 #: development seeds of ``compare`` (prototyping, pilots for the power analysis)
 DEV_SEEDS = (777, 778)
-#: base seed of ``make heldout``'s ``compare`` runs (exploratory; the confirmatory protocol
-#: gives every held-out condition its own sealed base seed)
-HELDOUT_SEED = 9001
+#: base seeds of ``make heldout``'s ``compare`` runs, one per condition, so that the four
+#: conditions are four replications, not one set of episodes (exploratory; the confirmatory
+#: protocol derives its own sealed seed per condition)
+HELDOUT_SEEDS = {"nominal": 9001, "strong-current": 9002, "more-obstacles": 9003,
+                 "cmems-scs": 9004}  # fmt: skip
+HELDOUT_SEED = HELDOUT_SEEDS["nominal"]
 #: base seed of the robustness tier's ``compare`` runs (exploratory)
 ROBUSTNESS_SEED = 4242
 #: base seed of the ``train-eval`` and ``tune-eval`` ranges
 EVAL_BASE = 0
+
+#: ``compare`` base seeds that committed tables use: development scripts refuse them
+TABLE_SEEDS = frozenset({PAPER_SEED, ROBUSTNESS_SEED, *HELDOUT_SEEDS.values()})
 
 #: the documented ranges (purpose, base seed, what draws from it); training seeds
 #: 0-99 are ``("train", s)``; the confirmatory base is derived, so it is not listed
 RANGES: tuple[tuple[str, int, str], ...] = (
     ("compare", PAPER_SEED, "paper protocol (auvctl compare, make results)"),
     *(("compare", s, "development") for s in DEV_SEEDS),
-    ("compare", HELDOUT_SEED, "held-out conditions (make heldout)"),
+    *(("compare", s, f"held-out condition {c} (make heldout)") for c, s in HELDOUT_SEEDS.items()),
     ("compare", ROBUSTNESS_SEED, "robustness tier"),
     ("train-eval", EVAL_BASE, "periodic evaluation and ship"),
     ("tune-eval", EVAL_BASE, "auvctl tune's objective"),

@@ -1,0 +1,153 @@
+"""What ``auvctl confirm`` writes: ``verdicts.md`` / ``verdicts.csv`` / ``secondary.csv``,
+``confirm.json`` (the sealed inputs and counts) and the append-only ``history.jsonl``, whose
+every line is one run of the protocol (the report shows them all)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from auvctl.evaluation.protocol import Protocol
+
+#: verdicts.md's block in the README (written by ``auvctl report --readme``)
+START = "<!-- confirm:start (written by `make confirm`) -->"
+END = "<!-- confirm:end -->"
+COLUMNS = ("hypothesis", "family", "kind", "metric", "a", "b", "condition", "seeds_a",
+           "seeds_b", "delta", "ci_lo", "ci_hi", "margin", "p_support", "p_support_adj",
+           "p_refute", "p_refute_adj", "power", "verdict", "decide", "per_scenario")  # fmt: skip
+UNITS = {"success": ("points", 100.0), "rud_tv_deg": ("deg", 1.0), "time_s": ("s", 1.0)}
+
+
+def _row(c: Any) -> dict[str, Any]:
+    d = asdict(c)
+    d["ci_lo"], d["ci_hi"] = d.pop("ci")
+    d["per_scenario"] = json.dumps({k: [round(x, 5) for x in v] for k, v in c.per_scenario.items()})
+    return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d.items() if k in COLUMNS}
+
+
+def _fmt(x: float, metric: str) -> str:
+    scale = UNITS[metric][1]
+    return "nan" if not math.isfinite(x) else f"{x * scale:+.1f}"
+
+
+def _p(p: float) -> str:
+    return "nan" if not math.isfinite(p) else ("< 1e-4" if p < 1e-4 else f"{p:.3g}")
+
+
+def claim_rows(p: Protocol, comps: list[Any]) -> list[tuple[Any, str, list[Any]]]:
+    """(hypothesis, claim verdict, its comparisons) in the protocol's order."""
+    from auvctl.evaluation.confirm_stats import claim_verdict
+
+    out = []
+    for h in p.hypotheses:
+        cs = [c for c in comps if c.hypothesis == h.id]
+        out.append((h, claim_verdict([c.verdict for c in cs]), cs))
+    return out
+
+
+def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
+                      meta: dict[str, Any]) -> str:  # fmt: skip
+    """The verdict table (primary), the comparisons, and the secondary tests."""
+    md = [
+        f"Confirmatory run of {meta['date']} at commit `{str(meta.get('git_commit', '?'))[:12]}`:"
+        f" sealed base seed {meta['seed']} (derived from code `{meta['code_fingerprint']}`, "
+        f"weights `{meta['weights_digest'][:12]}`, protocol `{meta['protocol_digest'][:12]}`), "
+        f"{meta['episodes']} episodes per scenario ({meta['heldout_episodes']} per held-out "
+        f"condition), alpha = {p.alpha}, Holm within each family. Primary: across training "
+        "seeds (every seed's policy; RMPC and APF with their episode-level variance).",
+        "",
+        "| id | claim | verdict | evidence (primary, across seeds) |",
+        "|---|---|---|---|",
+    ]
+    for h, word, cs in claim_rows(p, comps):
+        ev = "; ".join(
+            f"vs {c.b}{'' if c.condition == 'nominal' else ' (' + c.condition + ')'}: "
+            f"{_fmt(c.delta, c.metric)} [{_fmt(c.ci[0], c.metric)}, {_fmt(c.ci[1], c.metric)}]"
+            f" {UNITS[c.metric][0]}, p = {_p(c.p_support)} (Holm {_p(c.p_support_adj)}), "
+            f"power {c.power:.2f}: {c.verdict}"
+            + (f" (would decide: {c.decide})" if c.decide else "")
+            for c in cs
+        )
+        md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |")
+    md += [
+        "",
+        "Estimates favour the first method when positive (for rudder and time: the other's "
+        "minus its own); intervals are the one-sided tests' two-sided 90 % bounds; power is at"
+        " the margin (superiority: a true difference of one margin; non-inferiority and "
+        "at-least: no true difference). Per scenario (untested): verdicts.csv.",
+        "",
+        "Secondary (the shipped policies, paired per episode, Holm within the same families):",
+        "",
+        "| id | comparison | metric | pairs | mean difference | p (Holm) | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in sec:
+        md.append(
+            f"| {r['hypothesis']} | {r['a']} vs {r['b']} | {r['metric']} | {r['pairs']} | "
+            f"{_fmt(r['mean'], r['metric'])} | {_p(r['p_support'])} ({_p(r['p_support_adj'])}) "
+            f"| {r['verdict']} |"
+        )
+    return "\n".join(md) + "\n"
+
+
+def write_outputs(out: Path, p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
+                  meta: dict[str, Any]) -> None:  # fmt: skip
+    """verdicts.md / .csv, secondary.csv and confirm.json in ``out``."""
+    from auvctl.provenance import git_commit
+
+    meta = {**meta, "git_commit": git_commit()}
+    with (out / "verdicts.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows(_row(c) for c in comps)
+    if sec:
+        with (out / "secondary.csv").open("w", newline="") as fh:
+            w = csv.DictWriter(fh, list(sec[0]), lineterminator="\n")
+            w.writeheader()
+            w.writerows(sec)
+    (out / "confirm.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    (out / "verdicts.md").write_text(verdicts_markdown(p, comps, sec, meta) + history_markdown(out))
+
+
+def append_history(out: Path, p: Protocol, comps: list[Any], meta: dict[str, Any]) -> None:
+    """One line per run, appended (never rewritten): date, commit, digests, seed, verdicts;
+    called before :func:`write_outputs`, whose report shows the whole history."""
+    from auvctl.provenance import git_commit
+
+    line = {
+        "date": meta["date"], "commit": git_commit(), "seed": meta["seed"],
+        "code_fingerprint": meta["code_fingerprint"], "weights_digest": meta["weights_digest"],
+        "protocol_digest": meta["protocol_digest"], "episodes": meta["episodes"],
+        "verdicts": {h.id: word for h, word, _ in claim_rows(p, comps)},
+    }  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "history.jsonl").open("a") as fh:
+        fh.write(json.dumps(line, sort_keys=True) + "\n")
+
+
+def history(out: Path) -> list[dict[str, Any]]:
+    """Every recorded run of the protocol, oldest first."""
+    path = out / "history.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(ln) for ln in path.read_text().splitlines() if ln.strip()]
+
+
+def history_markdown(out: Path) -> str:
+    """The whole history as a table (every look at sealed episodes shows)."""
+    runs = history(out)
+    if not runs:
+        return ""
+    ids = list(dict.fromkeys(k for r in runs for k in r["verdicts"]))
+    md = ["", "Every run of the protocol (results/confirm/history.jsonl, append-only):", "",
+          "| date | commit | seed | weights | " + " | ".join(ids) + " |",
+          "|---|---|---|---|" + "---|" * len(ids)]  # fmt: skip
+    for r in runs:
+        md.append(f"| {r['date']} | `{r['commit'][:10]}` | {r['seed']} | "
+                  f"`{r['weights_digest'][:10]}` | "
+                  + " | ".join(r["verdicts"].get(i, "-") for i in ids) + " |")  # fmt: skip
+    return "\n".join(md) + "\n"

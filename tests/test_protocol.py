@@ -1,0 +1,161 @@
+"""The confirmatory protocol: its file, the sealed seed, the statistics and verdicts, and the
+committed confirmatory results against today's inputs."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvctl.evaluation import confirm_stats as cs
+from auvctl.evaluation.protocol import (
+    PROTOCOL_FILE,
+    condition_seed,
+    load_protocol,
+    sealed_inputs,
+    sealed_seed,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIRM = ROOT / "results" / "confirm"
+
+
+def test_the_protocol_file_is_complete_and_names_every_claim_of_the_reproduction():
+    p = load_protocol()
+    assert p.alpha == 0.05 and p.power_target >= 0.8 and p.min_seeds >= 5
+    ids = {h.id for h in p.hypotheses}
+    assert {f"P{i}" for i in range(1, 9)} <= ids  # the paper's eight claims
+    assert p.episodes >= 1000  # the power analysis' count (protocol_power.csv)
+    assert all(m in p.seeded + p.fixed for h in p.hypotheses for m in (h.a, *h.b))
+
+
+def test_the_episode_count_is_the_power_analysis_choice():
+    power = PROTOCOL_FILE.with_name("protocol_power.csv")
+    last = power.read_text().splitlines()[-1]
+    assert last.startswith("# chosen:"), "run auvctl confirm --plan PILOT"
+    assert int(last.split()[2]) == load_protocol().episodes
+
+
+def test_a_bad_protocol_is_refused_with_the_hypothesis_named(tmp_path):
+    bad = tmp_path / "p.toml"
+    bad.write_text(PROTOCOL_FILE.read_text().replace('kind = "superiority"', 'kind = "better"', 1))
+    with pytest.raises(ValueError, match="P2: kind 'better'"):
+        load_protocol(bad)
+
+
+def test_the_sealed_seed_is_derived_from_all_three_inputs_and_changes_with_each():
+    base = sealed_seed("c", "w", "p")
+    assert base == int(
+        __import__("hashlib").sha256(b"auvctl-confirm\nc\nw\np").hexdigest()[:15], 16
+    )
+    assert len({base, sealed_seed("c2", "w", "p"), sealed_seed("c", "w2", "p"),
+                sealed_seed("c", "w", "p2")}) == 4  # fmt: skip
+    assert condition_seed(base, "nominal") == base
+    assert len({condition_seed(base, c) for c in load_protocol().conditions}) == 4
+
+
+def test_the_weights_digest_covers_every_shipped_tensor(tmp_path):
+    import shutil
+
+    from auvctl.evaluation.protocol import shipped_tensor_files, weights_digest
+
+    models = tmp_path / "models"
+    shutil.copytree(ROOT / "models" / "ppo", models / "ppo")
+    files = shipped_tensor_files(models)
+    assert any("seeds/seed" in f.as_posix() for f in files)
+    before = weights_digest(models)
+    f = next(f for f in files if f.suffix == ".safetensors" and "seeds" in f.as_posix())
+    f.write_bytes(f.read_bytes()[:-1] + bytes([f.read_bytes()[-1] ^ 1]))
+    assert weights_digest(models) != before
+
+
+# --------------------------------------------------------------------- statistics
+def _scores(rates: list[float], n: int = 1000, seeded: bool = True) -> cs.Scores:
+    rows = []
+    for k, p in enumerate(rates):
+        for s in ("static", "low-speed", "high-speed"):
+            x = round(p * n)
+            rows += [{"method": f"m{k}", "scenario": s, "run": i, "success": int(i < x),
+                      "rud_tv_deg": 100.0 + i % 7, "time_s": 40.0} for i in range(n)]  # fmt: skip
+    return cs.scores(rows, [f"m{k}" for k in range(len(rates))],
+                     ("static", "low-speed", "high-speed"), "success", seeded)  # fmt: skip
+
+
+def test_a_method_without_seeds_keeps_its_episode_uncertainty():
+    fixed = _scores([0.99], seeded=False)
+    learned = _scores([0.99, 0.99, 0.99, 0.99, 0.99])
+    r = cs.compare(learned, fixed, None, "superiority", "success", 0.01, 0.05)
+    assert r["se"] > 0 and r["ci"][1] - r["ci"][0] > 0
+    perfect = _scores([1.0], seeded=False)  # 100 %: Agresti-Coull keeps a spread
+    r = cs.compare(_scores([1.0] * 5), perfect, None, "superiority", "success", 0.01, 0.05)
+    assert r["ci"][1] > r["ci"][0]
+
+
+def test_a_zero_width_comparison_is_an_error_not_a_verdict():
+    z = cs.Scores(np.ones(5), np.ones((5, 3)), np.zeros(5), np.zeros((5, 3)), 100, True)
+    with pytest.raises(ValueError, match="zero"):
+        cs.compare(z, z, None, "superiority", "success", 0.01, 0.05)
+
+
+def test_three_valued_verdicts():
+    p = load_protocol()
+    a_good = _scores([0.99, 0.985, 0.99, 0.995, 0.99])
+    b_bad = _scores([0.90, 0.91, 0.92, 0.90, 0.91])
+    same = _scores([0.95, 0.951, 0.949, 0.95, 0.95], n=3000)
+    comps = []
+    for name, a, b in (("sup", a_good, b_bad), ("ref", b_bad, a_good), ("eq", same, same)):
+        r = cs.compare(a, b, None, "superiority", "success", 0.01, p.alpha)
+        comps.append(cs.Comparison(name, "f", "superiority", "success", "a", "b", "nominal",
+                                   margin=0.01, seeds_a=5, seeds_b=5, **r))  # fmt: skip
+    words = {c.hypothesis: c.verdict for c in cs.adjust(comps, p.alpha)}
+    assert words["sup"] == "supported" and words["ref"] == "refuted"
+    assert words["eq"] == "refuted"  # equivalence shown where superiority was claimed
+    noisy = _scores([0.99, 0.90, 0.97, 0.93, 0.99], n=100)
+    r = cs.compare(noisy, _scores([0.95] * 5, n=100), None, "superiority", "success", 0.01, 0.05)
+    c = cs.adjust([cs.Comparison("x", "f", "superiority", "success", "a", "b", "nominal",
+                                 margin=0.01, seeds_a=5, seeds_b=5, **r)], 0.05)[0]  # fmt: skip
+    assert c.verdict == "inconclusive"
+    assert "seeds" in cs.what_decides(noisy, _scores([0.95] * 5, n=100), c.delta, 0.01, 0.05, 0.8)
+    assert cs.claim_verdict(["supported", "inconclusive"]) == "inconclusive"
+    assert cs.claim_verdict(["supported", "refuted"]) == "refuted"
+
+
+def test_holm_is_statsmodels_and_adjusts_within_a_family_only():
+    comps = [cs.Comparison(f"h{i}", fam, "superiority", "success", "a", "b", "nominal",
+                           delta=0.0, se=1.0, df=10.0, ci=(0.0, 0.0), margin=0.01,
+                           p_support=p, p_refute=0.5, power=0.5, seeds_a=5, seeds_b=5)
+             for i, (fam, p) in enumerate([("x", 0.03), ("x", 0.01), ("y", 0.03)])]  # fmt: skip
+    adj = cs.adjust(comps, 0.05)
+    assert [round(c.p_support_adj, 3) for c in adj] == [0.03, 0.02, 0.03]
+    assert [c.verdict for c in adj] == ["supported", "supported", "supported"]
+
+
+def test_paired_secondary_tests():
+    d = np.array([1.0] * 30 + [0.0] * 970)
+    mean, sup, ref = cs.paired_test(d, "superiority", 0.01)
+    assert mean == pytest.approx(0.03) and sup < 0.001 and ref > 0.5
+    assert cs.paired_test(np.zeros(100), "superiority", 0.01)[2] == 0.0  # equivalent
+    mean, sup, ref = cs.paired_test(np.zeros(100), "noninferiority", 0.01)
+    assert sup == 0.0 and ref == 1.0
+
+
+def test_power_grows_with_the_smallest_effect_and_shrinks_with_spread():
+    assert cs.power_at(1.0, 0.2, 50, 0.05) > 0.99
+    assert cs.power_at(0.1, 1.0, 50, 0.05) < 0.1
+    assert math.isnan(cs.power_at(1.0, 0.0, 50, 0.05))
+
+
+# -------------------------------------------------------- the committed results
+@pytest.mark.skipif(not (CONFIRM / "confirm.json").exists(), reason="no confirmatory run yet")
+def test_the_committed_confirmatory_results_were_made_from_todays_inputs():
+    """The sealed seed, the protocol, the code and the weights must be those the committed
+    results were made from: a change to any of them calls for `make confirm` again."""
+    made = json.loads((CONFIRM / "confirm.json").read_text())
+    now = sealed_inputs(ROOT / "models")
+    for key in ("code_fingerprint", "weights_digest", "protocol_digest", "seed"):
+        assert made[key] == now[key], f"{key} changed since results/confirm: run make confirm"
+    hist = [json.loads(ln) for ln in (CONFIRM / "history.jsonl").read_text().splitlines()]
+    assert hist and hist[-1]["seed"] == made["seed"]
