@@ -76,9 +76,9 @@ robustness: setup
 SHIELD_METHODS = $(subst $(space),$(comma),$(foreach m,$(LEARNED),$(m) $(m)+shield))
 # the committed results: main comparison, every training seed on the same episodes
 # (across-seed claims), held-out runs, the safety layer on every learned method, Fig. 5 curves of every learned method, README tables
-# (results/ is made anew: a folder made by other code is never resumed into; the tuning
-# ledger, the confirmatory runs and the benchmarks are kept, and so is the
-# robustness tier in results/robustness is kept: make robustness)
+# (results/ is made anew: a folder made by other code is never resumed into; kept are the
+# robustness tier (make robustness), the tuning ledger (make tune), the confirmatory runs
+# (make confirm) and the benchmarks (make bench))
 results: setup
 	mkdir -p results && find results -mindepth 1 -maxdepth 1 ! -name robustness ! -name tuning ! -name confirm \
 	  ! -name bench.json -exec rm -rf {} +
