@@ -36,7 +36,8 @@ COLUMNS = (
     "min_dis_hi",
     "time_mean",
 )
-PAIRED_COLUMNS = ("sweep", "level", "method", "reference", "n_paired", "success_diff_pct", "p")
+PAIRED_COLUMNS = ("sweep", "level", "method", "reference", "n_paired", "success_diff_pct", "p",
+                  "p_holm", "verdict")  # fmt: skip
 REFERENCE = "rmpc"
 ALPHA = 0.05
 
@@ -113,7 +114,28 @@ def collect(out: Path, sweeps: list[Sweep]) -> tuple[list[dict], list[dict], dic
             for m in dict.fromkeys(r["method"] for r in rows):
                 cells.append(_cell(sw.name, label, m, [r for r in rows if r["method"] == m]))
             paired += _paired(sw.name, label, rows)
-    return cells, paired, meta
+    return cells, holm_within_sweeps(paired), meta
+
+
+def holm_within_sweeps(paired: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Holm's correction (statsmodels) over every comparison of a sweep; each row gets
+    ``p_holm`` and a three-valued ``verdict``: better / worse than RMPC, or inconclusive."""
+    from statsmodels.stats.multitest import multipletests
+
+    out = [dict(p) for p in paired]
+    for sweep in dict.fromkeys(p["sweep"] for p in out):
+        idx = [i for i, p in enumerate(out) if p["sweep"] == sweep and np.isfinite(p["p"])]
+        adj = (
+            multipletests([out[i]["p"] for i in idx], alpha=ALPHA, method="holm")[1] if idx else []
+        )
+        for i, q in zip(idx, adj, strict=True):
+            d = out[i]["success_diff_pct"]
+            out[i]["p_holm"] = float(q)
+            out[i]["verdict"] = ("better" if d > 0 else "worse") if q < ALPHA else "inconclusive"
+    for p in out:
+        p.setdefault("p_holm", np.nan)
+        p.setdefault("verdict", "inconclusive")
+    return out
 
 
 def _write(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
@@ -179,7 +201,8 @@ def _markdown(cells: list[dict], paired: list[dict], meta: dict[str, Any]) -> st
         f"runs). `*`: differs from RMPC by a paired exact McNemar test (p < {ALPHA}).",
         "",
     ]
-    sig = {(p["sweep"], p["level"], p["method"]) for p in paired if p["p"] < ALPHA}
+    signs = {"better": "+", "worse": "-"}
+    mark = {(p["sweep"], p["level"], p["method"]): signs.get(p["verdict"], "") for p in paired}
     for name in dict.fromkeys(c["sweep"] for c in cells):
         levels = list(dict.fromkeys(c["level"] for c in cells if c["sweep"] == name))
         md += [f"## {name}", "", "| method | " + " | ".join(levels) + " |",
@@ -194,7 +217,7 @@ def _markdown(cells: list[dict], paired: list[dict], meta: dict[str, Any]) -> st
                 if c is None:
                     row.append("not run")
                     continue
-                star = "*" if (name, lev, m) in sig else ""
+                star = mark.get((name, lev, m), "")
                 clear = "-" if np.isnan(c["min_dis_mean"]) else f"{c['min_dis_mean']:.2f} m"
                 ci = f"[{c['avoid_lo']:.0f}, {c['avoid_hi']:.0f}]"
                 row.append(f"{c['avoid_pct']:.0f}{star} {ci}; {clear}")

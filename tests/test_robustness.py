@@ -84,3 +84,14 @@ def test_robustness_bad_input_is_one_line(tmp_path):
     assert_user_error([*base, "--sweeps", "typhoon"], tmp_path, match="unknown sweep")
     assert_user_error([*base, "--sweep", "faults.delay=abc"], tmp_path, match="faults.delay")
     assert_user_error([*base, "--report-only"], tmp_path, match="holds no robustness runs")
+
+
+def test_robustness_marks_are_holm_adjusted_within_a_sweep_and_three_valued():
+    from auvctl.evaluation.robustness_report import holm_within_sweeps
+
+    rows = [{"sweep": "s", "level": str(i), "method": "m", "success_diff_pct": d, "p": p}
+            for i, (d, p) in enumerate([(5.0, 0.01), (-5.0, 0.012), (3.0, 0.06)])]  # fmt: skip
+    rows.append({"sweep": "t", "level": "0", "method": "m", "success_diff_pct": 2.0, "p": 0.04})
+    out = holm_within_sweeps(rows)
+    assert [r["verdict"] for r in out] == ["better", "worse", "inconclusive", "better"]
+    assert out[0]["p_holm"] == pytest.approx(0.03) and out[3]["p_holm"] == pytest.approx(0.04)
