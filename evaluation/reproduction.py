@@ -38,14 +38,18 @@ SCENARIO_ORDER = ("static", "low-speed", "high-speed")
 
 @dataclass(frozen=True)
 class Verdict:
-    """A claim's outcome: ``holds`` (True/False, None = not tested) and the evidence."""
+    """A claim's outcome: ``holds`` (True: supported, False: not supported, None: not
+    tested), ``refuted`` (the opposite was significant) and the evidence."""
 
     holds: bool | None
     evidence: str
+    refuted: bool = False
 
     @property
     def word(self) -> str:
-        return {True: "holds", False: "does not hold", None: "not tested"}[self.holds]
+        if self.holds is None:
+            return "not tested"
+        return "supported" if self.holds else "refuted" if self.refuted else "inconclusive"
 
 
 class Episodes:
@@ -136,7 +140,8 @@ def _all_of(checks: list[Check], what: str) -> Verdict:
     other = f", {len(against)} significant against it ({'; '.join(against)})" if against else (
         ", none significant against it")  # fmt: skip
     lines = "; ".join(c.text for c in checks)
-    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} {what} in HDAO's favour{other}: {lines}")
+    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} {what} in HDAO's favour{other}: {lines}",
+                   bool(against))  # fmt: skip
 
 
 def claim_hdao_always_avoids(ep: Episodes) -> Verdict:
@@ -144,7 +149,8 @@ def claim_hdao_always_avoids(ep: Episodes) -> Verdict:
         return Verdict(None, miss)
     rates = {s: ep.rate("hdao", s) for s in ep.scenarios}
     txt = ", ".join(f"{s} {v:.0f} %" for s, v in rates.items())
-    return Verdict(all(v == 100.0 for v in rates.values()), f"HDAO: {txt}")
+    full = all(v == 100.0 for v in rates.values())
+    return Verdict(full, f"HDAO: {txt}", not full)  # a failure refutes "100 %" literally
 
 
 #: the methods the paper's Table 4 compares HDAO with
@@ -163,7 +169,7 @@ def claim_only_hdao_at_high_speed(ep: Episodes) -> Verdict:
     full = ep.rate("hdao", "high-speed") == 100.0
     v = _all_of(checks, "comparisons significant")
     rate = f"HDAO {ep.rate('hdao', 'high-speed'):.0f} % at high speed"
-    return Verdict(bool(v.holds and full), f"{rate}; {v.evidence}")
+    return Verdict(bool(v.holds and full), f"{rate}; {v.evidence}", v.refuted or not full)
 
 
 def _metric_claim(ep: Episodes, others: tuple[str, ...], key: str) -> Verdict:
@@ -195,7 +201,7 @@ def _beats(other: str) -> Callable[[Episodes], Verdict]:
             f"(p = {c.text.rsplit('= ', 1)[1]})"
             for s, c in zip(ep.scenarios, per, strict=True)
         )
-        return Verdict(pooled.ok, f"pooled: {pooled.text}; per scenario: {each}")
+        return Verdict(pooled.ok, f"pooled: {pooled.text}; per scenario: {each}", pooled.against)
 
     return check
 
@@ -210,14 +216,22 @@ def _seed_need(sc: SeedScores | None, *methods: str) -> str | None:
 
 def _seeds_better(sc: SeedScores, a: str, others: list[str], key: str,
                   scenarios: list[str] | None = None) -> Verdict:  # fmt: skip
-    """Holds when P(a better than X) has its interval above one half for every X."""
+    """Supported when P(a better than X) has its interval above one half for every X,
+    refuted when one lies below; against a method without training seeds (one fixed row,
+    its episode uncertainty lost, so the interval can have zero width) it decides nothing."""
     imps = {m: sc.improvement(a, m, key, scenarios) for m in others}
+    flat = [m for m in others if sc.seeds(m) == [-1]]
+    if flat:
+        lines = "; ".join(f"vs {paper.LABELS.get(m, m)} {i.text()}" for m, i in imps.items())
+        return Verdict(None, f"{', '.join(flat)} entered as one fixed row (no training seeds; "
+                       f"decided by make confirm instead): {lines}")  # fmt: skip
     ok = [i.holds for i in imps.values()]
     against = [m for m, i in imps.items() if i.against]
     lines = "; ".join(f"vs {paper.LABELS.get(m, m)} {i.text()}" for m, i in imps.items())
     other = f", {len(against)} against it" if against else ""
     n = len(sc.seeds(a))
-    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} above 1/2{other} ({n} seeds): {lines}")
+    return Verdict(all(ok), f"{sum(ok)} of {len(ok)} above 1/2{other} ({n} seeds): {lines}",
+                   bool(against))  # fmt: skip
 
 
 def seeds_always_avoid(sc: SeedScores | None) -> Verdict:
@@ -225,7 +239,8 @@ def seeds_always_avoid(sc: SeedScores | None) -> Verdict:
         return Verdict(None, miss)
     med = np.nanmedian(sc.matrix("hdao"), axis=0)
     txt = ", ".join(f"{s} {100 * v:.0f} %" for s, v in zip(sc.scenarios, med, strict=True))
-    return Verdict(bool(np.all(med == 1.0)), f"median HDAO seed: {txt}")
+    full = bool(np.all(med == 1.0))
+    return Verdict(full, f"median HDAO seed: {txt}", not full)
 
 
 def seeds_only_hdao_high(sc: SeedScores | None) -> Verdict:
@@ -238,7 +253,7 @@ def seeds_only_hdao_high(sc: SeedScores | None) -> Verdict:
     j = sc.scenarios.index("high-speed")
     med = float(np.nanmedian(sc.matrix("hdao")[:, j]))
     return Verdict(bool(v.holds and med == 1.0), f"median HDAO seed {100 * med:.0f} % at high "
-                   f"speed; {v.evidence}")  # fmt: skip
+                   f"speed; {v.evidence}", v.refuted or med < 1.0)  # fmt: skip
 
 
 def _seeds_metric(others: tuple[str, ...], key: str) -> Callable[[SeedScores | None], Verdict]:
@@ -290,14 +305,16 @@ CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
 
 
 def _combined(a: Verdict, b: Verdict) -> str:
-    """A claim holds only where both tests say so (``a`` per episode, ``b`` across seeds)."""
-    if a.holds is False or b.holds is False:
-        return "does not hold"
+    """Supported only where both tests support it (``a`` per episode, ``b`` across seeds),
+    refuted where either found the opposite significant, inconclusive otherwise (a claim
+    that is merely not shown is never called refuted)."""
     if a.holds is None:
         return "not tested"
-    if b.holds is None:
-        return "holds per episode; not tested across seeds"
-    return "holds"
+    if a.refuted or b.refuted:
+        return "refuted"
+    if a.holds and b.holds is None:
+        return "supported per episode; not decided across seeds"
+    return "supported" if a.holds and b.holds else "inconclusive"
 
 
 def evaluate_claims(
@@ -369,10 +386,14 @@ def reproduction_markdown(
         md += ["", *seeds_markdown(SeedScores(seed_rows, rows), paper.LABELS)]
     md += [
         "",
-        "Claims, decided twice: on the shipped policies by paired tests on the same episodes "
+        "Claims on the paper protocol's episodes: **exploratory** (these episodes were looked "
+        "at while the methods were developed; the confirmatory verdicts, on sealed episodes "
+        "with Holm's correction and power, are `make confirm`'s, in results/confirm/). Decided "
+        "twice, uncorrected: on the shipped policies by paired tests on the same episodes "
         f"(two-sided, alpha = {ALPHA}), and across training seeds by the probability of "
-        "improvement P(HDAO better) with its stratified-bootstrap 95 % interval (holds when "
-        "the interval lies above 1/2).  A claim holds only where both agree.",
+        "improvement P(HDAO better) with its stratified-bootstrap 95 % interval (supported "
+        "when it lies above 1/2, refuted when below).  Supported only where both agree; "
+        "refuted where either finds the opposite; inconclusive otherwise.",
         "",
         "| the paper's claim | where | verdict | per episode (shipped policies) | across seeds |",
         "|---|---|---|---|---|",

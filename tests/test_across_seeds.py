@@ -80,14 +80,26 @@ def test_claims_are_decided_per_episode_and_across_seeds():
     assert across.holds is None and "fewer than 2 seeds run: hdao" in across.evidence
 
 
-def test_the_verdict_needs_both_tests():
+def test_the_verdict_needs_both_tests_and_tells_refuted_from_not_shown():
     from auvctl.evaluation.reproduction import Verdict, _combined
 
     yes, no, untested = Verdict(True, ""), Verdict(False, ""), Verdict(None, "")
-    assert _combined(yes, yes) == "holds"
-    assert _combined(yes, no) == _combined(no, yes) == _combined(no, untested) == "does not hold"
-    assert _combined(yes, untested) == "holds per episode; not tested across seeds"
+    against = Verdict(False, "", refuted=True)
+    assert _combined(yes, yes) == "supported"
+    assert _combined(yes, no) == _combined(no, yes) == _combined(no, untested) == "inconclusive"
+    assert _combined(yes, against) == _combined(against, yes) == "refuted"
+    assert _combined(yes, untested) == "supported per episode; not decided across seeds"
     assert _combined(untested, yes) == "not tested"
+    assert (no.word, against.word, yes.word) == ("inconclusive", "refuted", "supported")
+
+
+def test_a_method_without_seeds_decides_nothing_across_seeds():
+    from auvctl.evaluation.reproduction import _seeds_better
+
+    main = _rows("rmpc", (1, 1, 1)) + _rows("hdao", (1, 1, 1))
+    sc = SeedScores(_rows("hdao-seed0", (1, 1, 1)) + _rows("hdao-seed1", (1, 1, 1)), main)
+    v = _seeds_better(sc, "hdao", ["rmpc"], "success")
+    assert v.holds is None and "one fixed row" in v.evidence
 
 
 def test_seed_scores_join_fixed_methods_with_one_row():
