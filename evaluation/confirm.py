@@ -190,6 +190,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("--workers", type=int, default=0, help="worker processes (default: cores)")
     sp.add_argument("--no-progress", action="store_true", help="plain lines, no progress bar")
     sp.add_argument(
+        "--protocol",
+        default=None,
+        metavar="FILE",
+        help="a draft protocol (its own digest gives it its own sealed episodes; the "
+        "committed verdicts use evaluation/protocol.toml)",
+    )
+    sp.add_argument(
         "--plan",
         metavar="PILOT",
         default=None,
@@ -200,14 +207,17 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 def run(args: argparse.Namespace) -> int:
     from auvctl.evaluation.confirm_report import append_history, write_outputs
-    from auvctl.evaluation.protocol import load_protocol, sealed_inputs
+    from auvctl.evaluation.protocol import PROTOCOL_FILE, load_protocol, sealed_inputs
     from auvctl.training.models import models_dir
 
     models = Path(args.models) if args.models else models_dir()
+    path = Path(args.protocol) if args.protocol else PROTOCOL_FILE
+    if not path.is_file():
+        raise UserError(f"--protocol {path}: no such file")
     try:
-        p = load_protocol()
-    except (ValueError, KeyError) as exc:
-        raise UserError(f"evaluation/protocol.toml: {exc}") from None
+        p = load_protocol(path)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{path}: {exc}") from None
     if args.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
     if args.plan is not None:
@@ -215,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
 
         write_plan(p, Path(args.plan), models)
         return 0
-    inputs = sealed_inputs(models)
+    inputs = sealed_inputs(models, path)
     out = Path(args.out)
     t0 = time.time()
     run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)

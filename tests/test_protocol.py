@@ -159,3 +159,81 @@ def test_the_committed_confirmatory_results_were_made_from_todays_inputs():
         assert made[key] == now[key], f"{key} changed since results/confirm: run make confirm"
     hist = [json.loads(ln) for ln in (CONFIRM / "history.jsonl").read_text().splitlines()]
     assert hist and hist[-1]["seed"] == made["seed"]
+
+
+DRAFT = """
+version = 1
+alpha = 0.05
+correction = "holm"
+power_target = 0.8
+[episodes]
+nominal = 3
+heldout = 2
+[margins]
+success = 0.01
+rud_tv_deg = 10.0
+time_s = 2.0
+[methods]
+seeded = ["ppo"]
+fixed = ["apf"]
+heldout = ["ppo"]
+conditions = ["nominal", "strong-current"]
+min_seeds = 5
+[[hypothesis]]
+id = "T1"
+claim = "ppo avoids more than apf"
+where = "test"
+family = "f"
+kind = "superiority"
+metric = "success"
+a = "ppo"
+b = ["apf"]
+[[hypothesis]]
+id = "T2"
+claim = "ppo avoids in every condition"
+where = "test"
+family = "g"
+kind = "at-least"
+metric = "success"
+a = "ppo"
+value = 1.0
+conditions = ["nominal", "strong-current"]
+"""
+
+
+@pytest.mark.slow
+def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_path, capsys):
+    from auvctl.cli import main
+
+    draft = tmp_path / "draft.toml"
+    draft.write_text(DRAFT)
+    out = tmp_path / "confirm"
+    args = ["confirm", "--protocol", str(draft), "--out", str(out), "--workers", "1",
+            "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    meta = json.loads((out / "confirm.json").read_text())
+    assert meta["seed"] == sealed_inputs(ROOT / "models", draft)["seed"]
+    nominal = json.loads((out / "nominal" / "run.json").read_text())
+    assert nominal["purpose"] == "confirm" and nominal["base_seed"] == meta["seed"]
+    held = json.loads((out / "heldout" / "strong-current" / "run.json").read_text())
+    assert held["base_seed"] == condition_seed(meta["seed"], "strong-current")
+    rows = (out / "verdicts.csv").read_text().splitlines()
+    assert len(rows) == 1 + 1 + 2  # T1, and T2 in two conditions
+    md = (out / "verdicts.md").read_text()
+    assert "| T1 |" in md and "Holm" in md and "Every run of the protocol" in md
+    assert main(args) == 0  # a second look: resumes (nothing to run) and is recorded
+    hist = (out / "history.jsonl").read_text().splitlines()
+    assert len(hist) == 2 and json.loads(hist[1])["verdicts"].keys() == {"T1", "T2"}
+
+
+def test_confirm_refuses_a_bad_protocol_in_one_line(tmp_path, capsys):
+    from auvctl.cli import main
+
+    draft = tmp_path / "bad.toml"
+    draft.write_text(
+        DRAFT.replace('metric = "success"\na = "ppo"\nb', 'metric = "speed"\na = "ppo"\nb')
+    )
+    assert main(["confirm", "--protocol", str(draft), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "T1: metric 'speed'" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
