@@ -1,0 +1,89 @@
+"""auvctl tune: the declared spaces, the hand-tuned history, the objective, and a study that
+resumes."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from auvctl.evaluation import search_space as ss
+from auvctl.evaluation.tune import objective_value
+
+
+@pytest.mark.parametrize("method", ["ppo", "hdao", "capf-td3"])
+def test_the_defaults_are_a_point_of_the_space_and_map_to_todays_settings(method):
+    from auvctl.commands.train import trainer_module
+
+    cfg = trainer_module(method).default_config(method).as_dict()
+    params = ss.default_params(method)
+    assert all(p.contains(params[p.name]) for p in ss.space(method))
+    for key, value in ss.to_settings(method, params).items():
+        have = cfg[key]
+        assert (list(have) if isinstance(have, tuple) else have) == value, key
+
+
+def test_every_knob_has_a_reason_and_a_sane_range():
+    for family, params in ss.SPACES.items():
+        for p in params:
+            assert len(p.reason) > 20, (family, p.name)
+            assert p.choices if p.kind == "categorical" else p.low < p.high
+
+
+def test_ablations_take_hdaos_settings_and_hdao_paper_is_untuned():
+    assert {m for m, f in ss.FAMILY.items() if f == "hdao"} == {
+        "hdao", "hdao-co", "hdao-dcpa", "hdao-tcpa", "hdao-dr"}  # fmt: skip
+    assert ss.FAMILY["hdao-paper"] is None
+
+
+def test_the_history_is_checked_against_the_spaces_and_counts_against_the_budget():
+    from auvctl.evaluation.tuning_history import in_space_history, out_of_space_history
+
+    inside = in_space_history("hdao")
+    assert {e["params"]["subgoal_lead"] for e in inside} >= {8.0, 16.0, 32.0, 128.0}
+    assert all(set(e["params"]) == {p.name for p in ss.space("hdao")} for e in inside)
+    assert len(out_of_space_history("hdao")) >= 5 and not out_of_space_history("capf-td3")
+    assert len(inside) + len(out_of_space_history("hdao")) + 1 < 24  # room for the sampler
+
+
+def test_the_objective_is_success_first_with_rudder_and_time_as_tie_breaks():
+    one_episode = 100.0 / 300
+    better = objective_value(0.9 + 1 / 300, 300.0, 90.0)
+    assert better > objective_value(0.9, 0.0, 0.0)  # one episode beats any tie-break
+    assert objective_value(0.9, 100.0, 40.0) > objective_value(0.9, 120.0, 40.0)
+    assert objective_value(0.0, math.nan, math.nan) == 0.0
+    assert one_episode > 1e-3 * 330
+
+
+def test_bad_arguments_are_one_line(tmp_path, capsys):
+    from auvctl.cli import main
+
+    for args, msg in ((["tune", "hdao-co"], "ablations take hdao's"),
+                      (["tune", "ppo", "--trials", "0"], "--trials"),
+                      (["tune", "ppo", "--cpu-budget", "nan"], "--cpu-budget"),
+                      (["tune"], "name the methods")):  # fmt: skip
+        assert main([*args, "--storage", str(tmp_path / "s.db")]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
+    pytest.importorskip("optuna")
+    from auvctl.cli import main
+
+    common = ["--steps", "1", "--episodes", "1", "--storage", str(tmp_path / "s.db"),
+              "--work", str(tmp_path / "work")]  # fmt: skip
+    assert main(["tune", "ppo", "--trials", "2", *common]) == 0
+    assert main(["tune", "ppo", "--trials", "3", *common]) == 0  # resumes: one more trial
+    assert main(["tune", "--ledger", str(tmp_path / "ledger"), *common[4:6]]) == 0
+    rows = (tmp_path / "ledger" / "trials.csv").read_text().splitlines()
+    states = [r.split(",")[2] for r in rows[1:]]
+    assert states.count("complete") == 3 and "history" not in states  # ppo: in-space only
+    budget = (tmp_path / "ledger" / "budget.csv").read_text().splitlines()[1].split(",")
+    assert budget[0] == "ppo" and int(budget[1]) == 3
+    best = json.loads((tmp_path / "ledger" / "best.json").read_text())
+    assert "lr_actor" in best["ppo"]["settings"]
+    assert (tmp_path / "ledger" / "objective.png").stat().st_size > 0
+    assert (tmp_path / "ledger" / "study.db").exists()
