@@ -101,10 +101,22 @@ def run_episodes(
         )  # fmt: skip
 
 
-def _rows(folder: Path) -> list[dict[str, Any]]:
+def _rows(folder: Path, names: list[str], runs: int) -> list[dict[str, Any]]:
+    """The episodes of ``folder``, refused unless every policy has all its runs."""
     from auvctl.evaluation.report import load_episodes
 
-    return load_episodes(folder)
+    rows = load_episodes(folder)
+    count: dict[str, int] = {}
+    for r in rows:
+        count[r["method"]] = count.get(r["method"], 0) + 1
+    short = [n for n in names if count.get(n, 0) < 3 * runs]
+    if short:
+        raise UserError(
+            f"{folder}: {', '.join(short[:3])} lack episodes ({count.get(short[0], 0)} of "
+            f"{3 * runs}); a method was unavailable (the lines above say why): fix it and "
+            "rerun make confirm to resume"
+        )
+    return rows
 
 
 def decide(
@@ -124,7 +136,12 @@ def decide(
                 b = (cs.scores(rows, plan[b_name], h.scenarios, h.metric, b_name in p.seeded)
                      if b_name else None)  # fmt: skip
                 margin = p.margins[h.metric]
-                r = cs.compare(a, b, h.value, h.kind, h.metric, margin, p.alpha)
+                try:
+                    r = cs.compare(a, b, h.value, h.kind, h.metric, margin, p.alpha)
+                except ValueError:  # too few successful episodes for a rudder or time mean
+                    r = {"delta": float("nan"), "se": float("nan"), "df": float("nan"),
+                         "ci": (float("nan"), float("nan")), "p_support": 1.0,
+                         "p_refute": 1.0, "power": float("nan")}  # fmt: skip
                 comps.append(cs.Comparison(
                     hypothesis=h.id, family=h.family, kind=h.kind, metric=h.metric, a=h.a,
                     b=b_name or f"{h.value:g}", condition=cond, margin=margin,
@@ -135,7 +152,9 @@ def decide(
     comps = cs.adjust(comps, p.alpha)
     out = []
     for c in comps:
-        if c.verdict == "inconclusive":
+        if c.verdict == "inconclusive" and c.se != c.se:
+            c = dataclasses.replace(c, decide="undefined: too few successful episodes")
+        elif c.verdict == "inconclusive":
             h = next(x for x in p.hypotheses if x.id == c.hypothesis)
             rows = rows_of(c.condition)
             a = cs.scores(rows, plan[h.a], h.scenarios, h.metric, h.a in p.seeded)
@@ -181,6 +200,29 @@ def secondary(p: Protocol, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for i, s_, r_ in zip(idx, sup, ref, strict=True):
             out[i].update(p_support_adj=s_, p_refute_adj=r_, verdict="supported" if s_ < p.alpha
                           else "refuted" if r_ < p.alpha else "inconclusive")  # fmt: skip
+    return out
+
+
+def headline(plan: dict[str, list[str]], rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Every method x scenario on the sealed episodes: Avoid % and mean rudder (deg) over
+    successful episodes, as the mean over the method's policies (its training seeds), with
+    the lowest and highest seed."""
+    import numpy as np
+
+    from auvctl.evaluation.protocol import SCENARIOS
+
+    out = []
+    for m, pols in plan.items():
+        for s in SCENARIOS:
+            avoid, rud = [], []
+            for pol in pols:
+                rs = [r for r in rows if r["method"] == pol and r["scenario"] == s]
+                ok = [r["rud_tv_deg"] for r in rs if r["success"]]
+                avoid.append(100.0 * len(ok) / max(len(rs), 1))
+                rud.append(float(np.mean(ok)) if ok else float("nan"))
+            out.append({"method": m, "scenario": s, "policies": len(pols),
+                        "avoid_pct": float(np.mean(avoid)), "avoid_min": min(avoid),
+                        "avoid_max": max(avoid), "rud_deg": float(np.nanmean(rud))})  # fmt: skip
     return out
 
 
@@ -230,16 +272,18 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.time()
     run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)
     plan = plan_methods(p, models)
-    rows = {"nominal": _rows(out / "nominal")}
+    names = [n for v in plan.values() for n in v] + _shipped(p)
+    held = [n for m in p.heldout_methods for n in plan[m]]
+    rows = {"nominal": _rows(out / "nominal", names, p.episodes)}
     for c in p.conditions:
         if c != "nominal":
-            rows[c] = _rows(out / "heldout" / c)
+            rows[c] = _rows(out / "heldout" / c, held, p.heldout_episodes)
     comps = decide(p, plan, rows.__getitem__)
     sec = secondary(p, rows["nominal"])
     meta = {**inputs, "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "episodes": p.episodes, "heldout_episodes": p.heldout_episodes,
             "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
     append_history(out, p, comps, meta)
-    write_outputs(out, p, comps, sec, meta)
+    write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

@@ -94,9 +94,26 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
     return "\n".join(md) + "\n"
 
 
-def write_outputs(out: Path, p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
-                  meta: dict[str, Any]) -> None:  # fmt: skip
-    """verdicts.md / .csv, secondary.csv and confirm.json in ``out``."""
+def headline_markdown(head: list[dict[str, Any]]) -> str:
+    """Every method x scenario: Avoid % (mean over its policies [lowest, highest]) and rudder."""
+    scen = list(dict.fromkeys(h["scenario"] for h in head))
+    md = ["| method | policies | " + " | ".join(f"Avoid % {s}" for s in scen) + " | "
+          + " | ".join(f"Rud deg {s}" for s in scen) + " |",
+          "|---|---|" + "---|" * (2 * len(scen))]  # fmt: skip
+    for m in dict.fromkeys(h["method"] for h in head):
+        cells = {h["scenario"]: h for h in head if h["method"] == m}
+        a = [f"{cells[s]['avoid_pct']:.1f} [{cells[s]['avoid_min']:.1f}, "
+             f"{cells[s]['avoid_max']:.1f}]" for s in scen]  # fmt: skip
+        r = [f"{cells[s]['rud_deg']:.0f}" for s in scen]
+        md.append(f"| {m} | {cells[scen[0]]['policies']} | " + " | ".join(a + r) + " |")
+    return "\n".join(md) + "\n"
+
+
+def write_outputs(
+    out: Path, p: Protocol, comps: list[Any], sec: list[dict[str, Any]], meta: dict[str, Any],
+    head: list[dict[str, Any]] | None = None,
+) -> None:  # fmt: skip
+    """verdicts.md / .csv, secondary.csv, headline.md and confirm.json in ``out``."""
     from auvctl.provenance import git_commit
 
     meta = {**meta, "git_commit": git_commit()}
@@ -110,6 +127,12 @@ def write_outputs(out: Path, p: Protocol, comps: list[Any], sec: list[dict[str, 
             w.writeheader()
             w.writerows(sec)
     (out / "confirm.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    if head:
+        (out / "headline.md").write_text(
+            "On the sealed episodes: Avoid % as the mean over each method's policies (its "
+            "training seeds) [lowest, highest]; Rud: mean total rudder variation over "
+            "successful episodes.\n\n" + headline_markdown(head)
+        )
     (out / "verdicts.md").write_text(verdicts_markdown(p, comps, sec, meta) + history_markdown(out))
 
 
