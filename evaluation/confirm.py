@@ -265,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan
 
-        write_plan(p, Path(args.plan), models)
+        write_plan(p, [Path(f) for f in args.plan.split(",") if f.strip()], models)
         return 0
     inputs = sealed_inputs(models, path)
     out = Path(args.out)

@@ -1,9 +1,10 @@
 """The power analysis behind the protocol's episode counts (``auvctl confirm --plan PILOT``).
 
-``PILOT`` is a compare folder on a *development* base seed (:data:`auvctl.seeds.DEV_SEEDS`)
-holding every policy the protocol runs (``auvctl compare --seed 777 --methods seeds`` plus
-``rmpc,apf``).  From its variances, for every nominal comparison and each candidate count
-of episodes per scenario, it projects:
+``PILOT`` is one or more compare folders (comma-separated) on a *development* base seed
+(:data:`auvctl.seeds.DEV_SEEDS`) holding together every policy the protocol runs
+(``auvctl compare --seed 777 --methods seeds`` and ``--methods rmpc,apf,hdao+shield``).
+From its variances, for every nominal comparison and each candidate count of episodes per
+scenario, it projects:
 
 * the primary test's power at the margin, at the protocol's seed count, and the training
   seeds per learned method that 80 % power would take at that count;
@@ -90,30 +91,33 @@ def _timing(folder: Path) -> dict[str, float]:
     return {m: float(np.mean(v)) for m, v in tot.items()}
 
 
-def plan_rows(p: Protocol, pilot: Path, models: Path) -> tuple[list[dict[str, Any]], int]:
+def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[str, Any]], int]:
     """Every comparison's projected power per candidate count, and the chosen count."""
     from auvctl.evaluation import confirm_stats as cs
     from auvctl.evaluation.confirm import plan_methods
     from auvctl.evaluation.report import load_episodes
     from auvctl.seeds import DEV_SEEDS
 
-    meta = json.loads((pilot / "run.json").read_text())
-    if (
-        int(meta.get("base_seed", -1)) not in DEV_SEEDS
-        or meta.get("purpose", "compare") != "compare"
-    ):
-        raise UserError(f"--plan {pilot}: a pilot runs on a development seed "
-                        f"({', '.join(map(str, DEV_SEEDS))}), never on a table's")  # fmt: skip
-    rows = load_episodes(pilot)
+    rows, runs, timing = [], set(), {}
+    for folder in pilot:
+        meta = json.loads((folder / "run.json").read_text())
+        if int(meta.get("base_seed", -1)) not in DEV_SEEDS or meta.get("purpose") == "confirm":
+            raise UserError(f"--plan {folder}: a pilot runs on a development seed "
+                            f"({', '.join(map(str, DEV_SEEDS))}), never on a table's")  # fmt: skip
+        rows += load_episodes(folder)
+        runs.add(int(meta["runs"]))
+        timing |= _timing(folder)
+    if len(runs) != 1:
+        raise UserError("--plan: the pilot folders ran different numbers of runs")
     plan = plan_methods(p, models)
     have = {r["method"] for r in rows}
     missing = sorted({n for v in plan.values() for n in v} - have)
     if missing:
-        raise UserError(f"--plan {pilot}: the pilot lacks {', '.join(missing[:4])}; run them "
-                        "with auvctl compare --seed 777 into it")  # fmt: skip
-    n_pilot = int(meta["runs"])
-    timing = _timing(pilot)
-    names = [n for v in plan.values() for n in v]
+        raise UserError(f"--plan: the pilot lacks {', '.join(missing[:4])}; run them with "
+                        "auvctl compare --seed 777 into another folder and name both")  # fmt: skip
+    n_pilot = runs.pop()
+    # every seed policy, and the shipped policy (timed as its method's first seed)
+    names = [n for v in plan.values() for n in v] + [plan[m][0] for m in p.seeded]
     held = [n for m in p.heldout_methods for n in plan[m]]
     out, chosen = [], None
     for n in CANDIDATES:
@@ -152,12 +156,13 @@ def plan_rows(p: Protocol, pilot: Path, models: Path) -> tuple[list[dict[str, An
     return out, chosen
 
 
-def write_plan(p: Protocol, pilot: Path, models: Path, path: Path = POWER_FILE) -> None:
+def write_plan(p: Protocol, pilot: list[Path], models: Path, path: Path = POWER_FILE) -> None:
     """protocol_power.csv: every projection, and the chosen count in its last line."""
     rows, chosen = plan_rows(p, pilot, models)
     with path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
-        fh.write(f"# chosen: {chosen} episodes per scenario (pilot {pilot.name})\n")
+        names = ", ".join(f.name for f in pilot)
+        fh.write(f"# chosen: {chosen} episodes per scenario (pilot {names})\n")
     print(f"confirm --plan: {chosen} episodes per scenario; every projection in {path}")
