@@ -44,15 +44,15 @@ test-all: setup lint
 compare: setup
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest --expect results/episodes.csv
 
-# held-out conditions, each on its own base seed never used before (src/auvctl/seeds.py:
-# HELDOUT_SEEDS; docs/evaluation.md)
+# held-out conditions on a base seed never used before (docs/evaluation.md; exploratory:
+# the confirmatory protocol gives every condition its own sealed seed, docs/protocol.md)
+HELDOUT_SEED ?= 9001
 HELDOUT_RUNS ?= 50
 HELDOUT_OUT  ?= runs/heldout
-HELDOUT      := nominal:9001 strong-current:9002 more-obstacles:9003 cmems-scs:9004
+CONDITIONS   := nominal strong-current more-obstacles cmems-scs
 heldout: setup
-	for cs in $(HELDOUT); do \
-	  c=$${cs%%:*}; seed=$${cs##*:}; \
-	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $$seed \
+	for c in $(CONDITIONS); do \
+	  $(VENV)/bin/auvctl compare --scenarios all --runs $(HELDOUT_RUNS) --seed $(HELDOUT_SEED) \
 	    --condition $$c --trajectories 0 --no-progress --out $(HELDOUT_OUT)/$$c || exit 1; \
 	done
 

@@ -23,6 +23,17 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _base_seed(text: str) -> int:
+    """A base seed from the command line: 0 <= seed < 2^32 (the sealed confirmatory seeds
+    lie above; auvctl.evaluation.seed_ranges)."""
+    from auvctl.evaluation.seed_ranges import MAX_CLI_SEED
+
+    v = _positive_int(text)
+    if v >= MAX_CLI_SEED:
+        raise argparse.ArgumentTypeError(f"base seeds are below 2^32 (got {v})")
+    return v
+
+
 def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument(
         "--scenarios",
@@ -37,7 +48,7 @@ def register_compare(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespac
         "training seed S, seeds runs every shipped seed of every learned method, and "
         "METHOD+shield runs METHOD under the safety layer (docs/controllers.md)",
     )
-    sp.add_argument("--seed", type=_positive_int, default=2026, help="base seed (default 2026)")
+    sp.add_argument("--seed", type=_base_seed, default=2026, help="base seed (default 2026)")
     sp.add_argument("--out", default="runs/latest", help="output folder (default runs/latest)")
     sp.add_argument(
         "--workers", type=_positive_int, default=0, help="worker processes (default: one per core)"
@@ -304,7 +315,7 @@ def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Names
         help=f"episodes per scenario and level (default {ROBUSTNESS_RUNS})",
     )
     sp.add_argument(
-        "--seed", type=_positive_int, default=ROBUSTNESS_SEED, help=f"base seed ({ROBUSTNESS_SEED})"
+        "--seed", type=_base_seed, default=ROBUSTNESS_SEED, help=f"base seed ({ROBUSTNESS_SEED})"
     )
     sp.add_argument("--out", default="runs/robustness", help="output folder")
     sp.add_argument("--workers", type=_positive_int, default=0, help="worker processes")

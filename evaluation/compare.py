@@ -63,9 +63,6 @@ class CompareSettings:
     method_options: dict[str, dict[str, Any]] | None = None
     scenario_overrides: dict[str, Any] | None = None  # e.g. held-out conditions
     condition: str = "nominal"  # the name of those overrides (run.json, report)
-    #: the seed range's purpose (auvctl.seeds): "compare"; only auvctl confirm sets
-    #: "confirm" (no command line option reaches it)
-    purpose: str = "compare"
 
 
 def parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
@@ -284,8 +281,6 @@ def _check_settings(s: CompareSettings) -> None:
         raise UserError("--trajectories must be 0 or more")
     if s.executor not in EXECUTORS:
         raise UserError(f"unknown --executor {s.executor!r}; choose {' or '.join(EXECUTORS)}")
-    if s.purpose not in ("compare", "confirm"):
-        raise UserError(f"unknown seed purpose {s.purpose!r} for compare")
     if str(s.out).strip() in ("", "."):
         raise UserError("--out must name a folder for the results (not the current folder)")
 
@@ -323,21 +318,19 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
             raise UserError(f"--method-option for {name}: {exc}") from None
 
     code = code_fingerprint()
-    identity = {
-        "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
-        "seed": s.seed,
-        "auvctl": __version__,
-        "code": code,
-        "method_options": s.method_options or {},
-    }
-    if s.purpose != "compare":  # compare's hashes stay those of earlier folders
-        identity["purpose"] = s.purpose
     run_meta = {
-        "experiment_hash": _hash(identity),
+        "experiment_hash": _hash(
+            {
+                "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
+                "seed": s.seed,
+                "auvctl": __version__,
+                "code": code,
+                "method_options": s.method_options or {},
+            }
+        ),
         "auvctl_version": __version__,
         "code_fingerprint": code,
         "base_seed": s.seed,
-        "purpose": s.purpose,
         "condition": s.condition,
         "method_options": s.method_options or {},
         "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
@@ -399,7 +392,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
                         spec,
                         sc,
                         i,
-                        episode_seed(s.purpose, s.seed, sc.name, i),
+                        episode_seed("compare", s.seed, sc.name, i),
                         record_trajectory=i < s.trajectory_runs,
                         config_hash=h,
                     )

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from auvctl.seeds import HELDOUT_SEED  # noqa: F401  (re-exported: base seed of make heldout)
 from auvctl.world.currents import CurrentSpec, SyntheticCurrentConfig
+
+#: base seed of the held-out runs (``make heldout``); the paper's tables use 2026
+HELDOUT_SEED = 9001
 
 CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
     "nominal": ("the scenarios as defined", {}),

@@ -4,7 +4,8 @@ episodes, into ``results/confirm/``.
 1. The protocol (:mod:`auvctl.evaluation.protocol`) is read and checked; the sealed base
    seed is derived from the episode code, every shipped tensor and the protocol file.
 2. Every training seed's policy of every seeded method, and each method without seeds,
-   plays ``episodes.nominal`` sealed episodes per scenario (``nominal/``); the held-out
+   plays ``episodes.nominal`` sealed episodes per scenario (``nominal/``: ``compare``
+   seeds from the sealed base, which no command line reaches); the held-out
    methods' seeds play ``episodes.heldout`` per scenario under every other held-out
    condition, each condition on its own derived seed (``heldout/CONDITION/``).  Both are
    ``auvctl compare`` folders: resumable (rerun ``make confirm``), with progress.
@@ -81,7 +82,7 @@ def run_episodes(
         CompareSettings(
             scenarios=list(SCENARIOS), methods=list(dict.fromkeys(names)), runs=p.episodes,
             seed=seed, out=out / "nominal", workers=workers, trajectory_runs=0,
-            progress=progress, purpose="confirm",
+            progress=progress,
         ),
         log,
     )  # fmt: skip
@@ -94,7 +95,7 @@ def run_episodes(
             CompareSettings(
                 scenarios=list(SCENARIOS), methods=held, runs=p.heldout_episodes,
                 seed=condition_seed(seed, c), out=out / "heldout" / c, workers=workers,
-                trajectory_runs=0, progress=progress, purpose="confirm",
+                trajectory_runs=0, progress=progress,
                 scenario_overrides=condition_overrides(c), condition=c,
             ),
             log,

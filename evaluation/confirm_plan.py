@@ -1,7 +1,7 @@
 """The power analysis behind the protocol's episode counts (``auvctl confirm --plan PILOT``).
 
 ``PILOT`` is one or more compare folders (comma-separated) on a *development* base seed
-(:data:`auvctl.seeds.DEV_SEEDS`) holding together every policy the protocol runs
+(:data:`auvctl.evaluation.seed_ranges.DEV_SEEDS`) holding together every policy the protocol runs
 (``auvctl compare --seed 777 --methods seeds`` and ``--methods rmpc,apf,hdao+shield``).
 From its variances, for every nominal comparison and each candidate count of episodes per
 scenario, it projects:
@@ -12,10 +12,13 @@ scenario, it projects:
   paired differences' variance pooled over every pair of the two methods' seeds;
 * the CPU time of the whole protocol, from the pilot's measured episode times.
 
-The chosen count is the smallest candidate at which every secondary success comparison
-whose pilot difference is at least its margin reaches the target power, within the CPU
-budget; ``evaluation/protocol_power.csv`` records every figure, and
-``tests/test_protocol.py`` checks that protocol.toml uses the chosen count.
+The chosen count (:func:`choose`) is the smallest candidate at which every primary
+comparison that more episodes can bring to the target power has it, within the CPU budget
+(where the budget binds first: the largest count within it); a comparison limited by its
+training seeds says how many it would need.  The episode times are those of the committed
+paper-protocol runs (:data:`TIMING_FOLDERS`: timing only).  ``evaluation/protocol_power.csv``
+records every figure, and ``tests/test_protocol.py`` checks that protocol.toml uses the
+chosen count.
 """
 
 from __future__ import annotations
@@ -33,6 +36,9 @@ from auvctl.errors import UserError
 from auvctl.evaluation.protocol import Protocol
 
 CANDIDATES = (300, 500, 750, 1000, 1500, 2000, 3000)
+#: where the episode times come from: the committed paper-protocol runs, made on an idle
+#: machine (a pilot's wall times depend on what else the machine was doing)
+TIMING_FOLDERS = tuple(Path(__file__).resolve().parents[1] / "results" / d for d in ("", "seeds"))
 #: CPU seconds the whole protocol may take (90 minutes on two cores)
 CPU_BUDGET_S = 2 * 90 * 60
 POWER_FILE = Path(__file__).with_name("protocol_power.csv")
@@ -96,7 +102,7 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
     from auvctl.evaluation import confirm_stats as cs
     from auvctl.evaluation.confirm import plan_methods
     from auvctl.evaluation.report import load_episodes
-    from auvctl.seeds import DEV_SEEDS
+    from auvctl.evaluation.seed_ranges import DEV_SEEDS
 
     rows, runs, timing = [], set(), {}
     for folder in pilot:
@@ -106,6 +112,7 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
                             f"({', '.join(map(str, DEV_SEEDS))}), never on a table's")  # fmt: skip
         rows += load_episodes(folder)
         runs.add(int(meta["runs"]))
+    for folder in TIMING_FOLDERS:  # episode times only, never outcomes
         timing |= _timing(folder)
     if len(runs) != 1:
         raise UserError("--plan: the pilot folders ran different numbers of runs")
@@ -119,7 +126,7 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
     # every seed policy, and the shipped policy (timed as its method's first seed)
     names = [n for v in plan.values() for n in v] + [plan[m][0] for m in p.seeded]
     held = [n for m in p.heldout_methods for n in plan[m]]
-    out, chosen = [], None
+    out = []
     for n in CANDIDATES:
         cpu = _cpu(timing, names, n, held, p.heldout_episodes, len(p.conditions))
         ok = cpu <= CPU_BUDGET_S
@@ -132,7 +139,8 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
                 b = cs.scores(rows, plan[b_name], h.scenarios, h.metric, b_name in p.seeded)
                 se, df = cs._scaled(a, b, p.min_seeds, n / n_pilot)
                 r = cs.compare(a, b, None, h.kind, h.metric, margin, p.alpha)
-                need = cs.what_decides(a, b, margin, margin, p.alpha, p.power_target)
+                need = cs.what_decides(a, b, margin, margin, p.alpha, p.power_target,
+                                       n / n_pilot)  # fmt: skip
                 ra = [x for x in rows if x["method"] in plan[h.a] and x["scenario"] in h.scenarios]
                 rb = [
                     x for x in rows if x["method"] in plan[b_name] and x["scenario"] in h.scenarios
@@ -146,14 +154,22 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
                     "primary_needs": need, "secondary_power": round(sec, 3),
                     "protocol_cpu_s": round(cpu), "within_budget": ok,
                 })  # fmt: skip
-        relevant = [x for x in out if x["episodes"] == n and x["metric"] == "success"
-                    and abs(x["pilot_delta"]) >= p.margins["success"]]  # fmt: skip
-        if chosen is None and ok and all(x["secondary_power"] >= p.power_target for x in relevant):
-            chosen = n
-    if chosen is None:
-        chosen = max([n for n in CANDIDATES if any(x["episodes"] == n and x["within_budget"]
-                                                   for x in out)] or [CANDIDATES[0]])  # fmt: skip
-    return out, chosen
+    return out, choose(out, p.power_target)
+
+
+def choose(out: list[dict[str, Any]], target: float) -> int:
+    """The smallest count at which every primary comparison has ``target`` power at its
+    margin or cannot reach it with more episodes (its seeds limit it), within the budget;
+    where the budget binds first, the largest count within it."""
+    top = max(CANDIDATES)
+    reachable = {(x["hypothesis"], x["b"]) for x in out
+                 if x["episodes"] == top and x["primary_power"] >= target}  # fmt: skip
+    within = [n for n in CANDIDATES if all(x["within_budget"] for x in out if x["episodes"] == n)]
+    for n in within:
+        if all(x["primary_power"] >= target for x in out
+               if x["episodes"] == n and (x["hypothesis"], x["b"]) in reachable):  # fmt: skip
+            return n
+    return max(within or [CANDIDATES[0]])
 
 
 def write_plan(p: Protocol, pilot: list[Path], models: Path, path: Path = POWER_FILE) -> None:

@@ -234,21 +234,21 @@ def claim_verdict(words: list[str]) -> str:
 
 
 def what_decides(a: Scores, b: Scores | None, delta: float, margin: float,
-                 alpha: float, target: float) -> str:  # fmt: skip
+                 alpha: float, target: float, n_mult: float = 1.0) -> str:  # fmt: skip
     """For an inconclusive comparison: the training seeds per learned method, or the
     episodes per scenario, that would give ``target`` power, assuming the true difference
     equals the estimate (at least half the margin)."""
     effect = max(abs(delta), 0.5 * margin)
     seeded = a.seeded or (b is not None and b.seeded)
     k_now = max(a.pooled.size, b.pooled.size if b is not None else 1)
-    n_now = a.n
+    n_now = round(a.n * n_mult)
     if seeded:
         for k in range(k_now, MAX_SEEDS + 1):
-            if power_at(effect, *_scaled(a, b, k, 1.0), alpha) >= target:
+            if power_at(effect, *_scaled(a, b, k, n_mult), alpha) >= target:
                 return f"{k} training seeds per learned method at {n_now} episodes per scenario"
-    for mult in np.geomspace(1, MAX_EPISODES / max(n_now, 1), 60):
+    for mult in np.geomspace(n_mult, MAX_EPISODES / max(a.n, 1), 60):
         if power_at(effect, *_scaled(a, b, k_now, float(mult)), alpha) >= target:
-            return f"{math.ceil(n_now * mult)} episodes per scenario at {k_now} seeds"
+            return f"{math.ceil(a.n * mult)} episodes per scenario at {k_now} seeds"
     return (f"not within {MAX_SEEDS} seeds or {MAX_EPISODES} episodes per scenario "
             f"(effect {effect:.3g})")  # fmt: skip
 

@@ -52,6 +52,7 @@ NOT_IN_EPISODES = frozenset(
         "auvctl.evaluation/confirm_stats.py",
         "auvctl.evaluation/protocol.py",
         "auvctl.evaluation/search_space.py",
+        "auvctl.evaluation/seed_ranges.py",
         "auvctl.evaluation/tune.py",
         "auvctl.evaluation/tuning_history.py",
         "auvctl.evaluation/tuning_ledger.py",

@@ -3,15 +3,17 @@ the sealed base seed of its episodes.
 
 The base seed is derived, never chosen (docs/protocol.md)::
 
-    seed = int(sha256("auvctl-confirm\\n" + code + "\\n" + weights + "\\n" + protocol)[:15], 16)
+    text = "auvctl-confirm\\n" + code + "\\n" + weights + "\\n" + protocol
+    seed = 2**59 | int(sha256(text)[:15], 16)
 
 ``code`` is the episode code's fingerprint (:func:`auvctl.evaluation.fingerprint.code_fingerprint`),
 ``weights`` the digest of every shipped tensor and its sidecar (``models/*/policy.*`` and
 ``models/*/seeds/*/policy.*``, :func:`weights_digest`) and ``protocol`` the SHA-256 of the
 protocol file.  Nobody can know the seed before all three are frozen, and a change to any
-of them gives new episodes.  The episodes are drawn from the ``confirm`` purpose
-(:mod:`auvctl.seeds`), which nothing but ``auvctl confirm`` uses; every held-out condition
-gets its own base seed, derived from the sealed one and the condition's name.
+of them gives new episodes.  Bit 59 is always set: no command line takes a base seed that
+large (:mod:`auvctl.evaluation.seed_ranges`), so only ``auvctl confirm`` reaches these
+episodes; every held-out condition gets its own base seed, derived from the sealed one and
+the condition's name the same way.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from auvctl.evaluation.seed_ranges import SEALED_MIN
 
 PROTOCOL_FILE = Path(__file__).with_name("protocol.toml")
 KINDS = ("superiority", "noninferiority", "at-least")
@@ -137,16 +141,16 @@ def weights_digest(models: Path) -> str:
 
 
 def sealed_seed(code: str, weights: str, protocol: str) -> int:
-    """The confirmatory base seed of these inputs (a 60-bit integer)."""
+    """The confirmatory base seed of these inputs (60 bits, bit 59 set)."""
     text = f"auvctl-confirm\n{code}\n{weights}\n{protocol}"
-    return int(hashlib.sha256(text.encode()).hexdigest()[:15], 16)
+    return SEALED_MIN | int(hashlib.sha256(text.encode()).hexdigest()[:15], 16)
 
 
 def condition_seed(base: int, condition: str) -> int:
     """The base seed of one held-out condition's episodes (nominal: the sealed seed)."""
     if condition == "nominal":
         return base
-    return int(hashlib.sha256(f"{base}\n{condition}".encode()).hexdigest()[:15], 16)
+    return SEALED_MIN | int(hashlib.sha256(f"{base}\n{condition}".encode()).hexdigest()[:15], 16)
 
 
 def sealed_inputs(models: Path, protocol_path: Path = PROTOCOL_FILE) -> dict[str, Any]:

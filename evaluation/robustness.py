@@ -22,8 +22,10 @@ from auvctl.env import make_config
 from auvctl.env.engine import AUVAvoidCore
 from auvctl.errors import UserError
 from auvctl.evaluation.compare import CompareSettings, run_compare
-from auvctl.seeds import ROBUSTNESS_SEED  # noqa: F401  (re-exported: the CLI reads it here)
 from auvctl.world.scenarios import SCENARIOS, get_scenario
+
+#: base seed of the robustness runs (a documented range: auvctl.evaluation.seed_ranges)
+ROBUSTNESS_SEED = 4242
 
 ROBUSTNESS_RUNS = 50
 

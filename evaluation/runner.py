@@ -50,15 +50,6 @@ class EpisodeResult:
 _CACHE: dict[str, tuple[AUVAvoidEnv, Controller, Recorder]] = {}
 
 
-def clear_cache() -> None:
-    """Close and forget this process's environments and controllers (a tuning loop scores
-    a new policy every trial)."""
-    for env, ctrl, _ in _CACHE.values():
-        ctrl.close()
-        env.close()
-    _CACHE.clear()
-
-
 def _setup(task: EpisodeTask) -> tuple[AUVAvoidEnv, Controller, Recorder]:
     key = json.dumps(
         [task.method.name, task.method.target, task.method.options, task.scenario.as_dict()],

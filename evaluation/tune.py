@@ -11,10 +11,10 @@ and retried once with the same parameters.  A trial, top to bottom:
    whichever comes first; every periodic evaluation (train-eval seeds) is reported to a
    median pruner;
 3. score the final policy on ``--episodes`` **tune-eval** episodes per scenario (their own
-   seed range, :mod:`auvctl.seeds`): objective = success % - 0.001 x mean total rudder
-   variation (deg) - 0.0001 x mean mission time (s) over successful episodes, i.e. success
-   first, rudder and then time only as tie-breaks (one episode of 300 is 0.33 points; the
-   rudder term stays below that up to 330 deg).
+   seed range, :mod:`auvctl.evaluation.seed_ranges`): objective = success % - 0.001 x mean
+   total rudder variation (deg) - 0.0001 x mean mission time (s) over successful episodes,
+   i.e. success first, rudder and then time only as tie-breaks (one episode of 300 is
+   0.33 points; the rudder term stays below that up to 330 deg).
 
 Several methods tune round-robin (the one with the fewest counted trials goes next), so an
 interrupted run leaves the budgets even.  ``--workers N`` runs N such loops at once on the
@@ -200,7 +200,8 @@ def score(method: str, policy: Path, episodes: int) -> dict[str, float]:
 
     from auvctl.evaluation import runner
     from auvctl.evaluation.registry import resolve
-    from auvctl.seeds import EVAL_BASE, episode_seed
+    from auvctl.evaluation.seed_ranges import TUNE_EVAL_BASE
+    from auvctl.seeds import episode_seed
     from auvctl.world.scenarios import SCENARIOS, get_scenario
 
     spec = resolve(method, {"weights": str(policy)})
@@ -208,9 +209,12 @@ def score(method: str, policy: Path, episodes: int) -> dict[str, float]:
     for sc in SCENARIOS:
         scen = get_scenario(sc)
         for i in range(episodes):
-            seed = episode_seed("tune-eval", EVAL_BASE, sc, i)
+            seed = episode_seed("train-eval", TUNE_EVAL_BASE, sc, i)
             rows.append(runner.run_episode(runner.EpisodeTask(spec, scen, i, seed)).row)
-    runner.clear_cache()
+    for env, ctrl, _ in runner._CACHE.values():  # a new policy every trial: drop the old
+        ctrl.close()
+        env.close()
+    runner._CACHE.clear()
     ok = [r for r in rows if r["success"]]
     return {
         "success": float(np.mean([bool(r["success"]) for r in rows])),

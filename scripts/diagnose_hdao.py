@@ -1,7 +1,7 @@
 """Development diagnostics of a trained HDAO policy (docs/training.md, issue #16).
 
 Episodes are compare's episodes of a development base seed (777 unless ``--seed``), never
-the seeds of the committed tables (auvctl.seeds.TABLE_SEEDS).  Three reports:
+the seeds of the committed tables (auvctl.evaluation.seed_ranges.TABLE_SEEDS).  Three reports:
 
 * ``weave``: per decision, the heading (rad, NED), the high level's subgoal target and the
   commanded rudder; prints per scenario the mean total heading variation (deg), heading
@@ -120,9 +120,9 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
     ap.add_argument("--beta", type=float, default=0.5, help="filter: weight on the previous")
     args = ap.parse_args()
-    from auvctl.seeds import TABLE_SEEDS
+    from auvctl.evaluation.seed_ranges import MAX_CLI_SEED, TABLE_SEEDS
 
-    if args.seed in TABLE_SEEDS:
+    if args.seed in TABLE_SEEDS or args.seed >= MAX_CLI_SEED:
         ap.error(f"--seed: {args.seed} is a table's seed; diagnose on development seeds")
     {"weave": weave, "filter": filtered, "pitch": pitch}[args.cmd](args)
 

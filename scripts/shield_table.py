@@ -6,7 +6,8 @@ pools the folders' episodes per method (the folders must hold other base seeds a
 same method options) and prints one row per method: Avoid % per scenario, mean total rudder
 variation (deg) and mission time (s) over successful runs, collisions / other failures,
 and the share of steps the safety layer's fallback flew. It refuses compare's and the
-held-out base seeds (auvctl.seeds.TABLE_SEEDS): the layer is tuned on development seeds only.
+held-out base seeds (auvctl.evaluation.seed_ranges.TABLE_SEEDS): the layer is tuned on
+development seeds only.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from auvctl.seeds import TABLE_SEEDS
+from auvctl.evaluation.seed_ranges import TABLE_SEEDS
 
 SCENARIOS = ("static", "low-speed", "high-speed")
 RESERVED = TABLE_SEEDS

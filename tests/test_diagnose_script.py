@@ -26,7 +26,7 @@ def test_weave_and_filter_report_one_line_per_scenario():
 
 
 def test_the_tables_seeds_are_refused():
-    for seed in ("2026", "9001", "9003", "4242"):
+    for seed in ("2026", "9001", "4242"):
         p = _run("pitch", "--episodes", "1", "--seed", seed)
         assert p.returncode == 2 and "development seeds" in p.stderr
         assert "Traceback" not in p.stderr

@@ -48,9 +48,8 @@ def test_a_bad_protocol_is_refused_with_the_hypothesis_named(tmp_path):
 
 def test_the_sealed_seed_is_derived_from_all_three_inputs_and_changes_with_each():
     base = sealed_seed("c", "w", "p")
-    assert base == int(
-        __import__("hashlib").sha256(b"auvctl-confirm\nc\nw\np").hexdigest()[:15], 16
-    )
+    digest = __import__("hashlib").sha256(b"auvctl-confirm\nc\nw\np").hexdigest()
+    assert base == 2**59 | int(digest[:15], 16)
     assert len({base, sealed_seed("c2", "w", "p"), sealed_seed("c", "w2", "p"),
                 sealed_seed("c", "w", "p2")}) == 4  # fmt: skip
     assert condition_seed(base, "nominal") == base
@@ -214,7 +213,7 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     meta = json.loads((out / "confirm.json").read_text())
     assert meta["seed"] == sealed_inputs(ROOT / "models", draft)["seed"]
     nominal = json.loads((out / "nominal" / "run.json").read_text())
-    assert nominal["purpose"] == "confirm" and nominal["base_seed"] == meta["seed"]
+    assert nominal["base_seed"] == meta["seed"] >= 2**59
     held = json.loads((out / "heldout" / "strong-current" / "run.json").read_text())
     assert held["base_seed"] == condition_seed(meta["seed"], "strong-current")
     rows = (out / "verdicts.csv").read_text().splitlines()
