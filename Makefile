@@ -7,17 +7,18 @@ STAMP  := $(VENV)/.auvctl-setup
 # would pull a multi-GB CUDA build
 TORCH  := torch==2.13.0
 
-.PHONY: help setup test test-all lint compare heldout robustness results bench weights clean python-versions
+.PHONY: help setup test test-all lint docs compare heldout robustness results bench weights clean python-versions
 
 help:
 	@echo "make setup     create .venv and install auvctl with pinned dependencies (idempotent)"
 	@echo "make test      lint and run the default test suite"
 	@echo "make test-all  also the slow tests"
+	@echo "make docs      build the documentation site into site/ (strict: a broken link fails)"
 	@echo "make compare   the main job: auvctl compare --scenarios all --runs 100 into runs/latest"
 	@echo "make heldout   every method under held-out conditions into runs/heldout (~15 min)"
 	@echo "make robustness every method under graded faults and sensing into results/robustness"
 	@echo "make results   regenerate the committed results/ and the README's reproduction tables"
-	@echo "make bench     print performance figures"
+	@echo "make bench     measure performance into results/bench.json and the tables made from it"
 	@echo "make weights   train every learned method (resumable, hours) and ship to models/"
 	@echo "make python-versions  the train-free install on other Pythons (PYTHONS=...)"
 
@@ -33,11 +34,16 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# the tests run on every core (pytest-xdist; PYTEST_WORKERS=1 runs them in one process)
+PYTEST_WORKERS ?= auto
 test: setup lint
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS)
 
 test-all: setup lint
-	$(VENV)/bin/pytest -m "slow or not slow"
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) -m "slow or not slow"
+
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 compare: setup
 	$(VENV)/bin/auvctl compare --scenarios all --runs 100 --out runs/latest --expect results/episodes.csv
@@ -90,13 +96,15 @@ results: setup
 	  --out results/fig5_curves_ppo_family.png
 	$(VENV)/bin/auvctl show results --method hdao --scenario high-speed --run 0 \
 	  --out results/episode_hdao_high_speed.gif
-	$(VENV)/bin/auvctl report results --readme README.md
+	$(VENV)/bin/auvctl report results --readme README.md --readme docs/results.md
 
+# simulator, environment and RMPC figures, recorded under this machine's CPU in
+# results/bench.json (other machines' entries kept), then the tables made from it
 bench: setup
-	$(VENV)/bin/auvctl bench sim
+	$(VENV)/bin/auvctl bench all --out results/bench.json --readme docs/results.md
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info src/*.egg-info
+	rm -rf $(VENV) runs build site *.egg-info src/*.egg-info
 
 # Train every learned method, five seeds each (resuming what is there), and ship: the
 # chosen policy, every seed's own choice (models/METHOD/seeds) and all curves.  About

@@ -231,8 +231,11 @@ def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace
     sp.add_argument("folder", help="a folder written by auvctl compare")
     sp.add_argument(
         "--readme",
+        action="append",
+        default=[],
         metavar="FILE",
-        help="also copy reproduction.md between FILE's reproduction markers (README.md)",
+        help="also rewrite FILE's generated blocks (headline table, reproduction.md, bench "
+        "table from FOLDER/bench.json) between their markers; repeatable",
     )
     sp.add_argument(
         "--html",
@@ -256,15 +259,28 @@ def run_report_cli(args: argparse.Namespace) -> int:
 
         print(f"report: 3-D view in {write_html(folder)}")
     if args.readme:
-        from auvctl.evaluation.reproduction import update_readme
+        import json
 
-        path = Path(args.readme)
-        try:
-            text = path.read_text()
-            path.write_text(update_readme(text, res["reproduction"]))
-        except (OSError, ValueError) as exc:
-            raise UserError(f"--readme {path}: {exc}") from None
-        print(f"report: reproduction tables and claims copied into {path}")
+        from auvctl.evaluation.blocks import bench_markdown, headline_markdown, update_blocks
+
+        meta = {}
+        if (folder / "run.json").exists():
+            meta = json.loads((folder / "run.json").read_text())
+        blocks = {
+            "headline": headline_markdown(res["summary"], meta),
+            "reproduction": res["reproduction"],
+        }
+        bench = folder / "bench.json"
+        if bench.exists():
+            blocks["bench"] = bench_markdown(json.loads(bench.read_text()))
+        for f in args.readme:
+            path = Path(f)
+            try:
+                text, done = update_blocks(path.read_text(), blocks)
+                path.write_text(text)
+            except (OSError, ValueError) as exc:
+                raise UserError(f"--readme {path}: {exc}") from None
+            print(f"report: {', '.join(done)} rewritten in {path}")
     return 0
 
 

@@ -93,6 +93,7 @@ def _sim(**kw):
         [*_sim(), "--set", "Bx=1"],
         [*_sim(), "--set", "B"],
         ["bench", "nothing"],
+        ["bench", "sim", "--readme", "README.md"],  # a table needs its bench file (--out)
         ["nocommand"],
     ],
 )

@@ -50,10 +50,10 @@ def test_report_regenerates_the_committed_results(tmp_path):
         assert got.read_bytes() == d.read_bytes(), d
 
 
-def test_readme_shows_the_committed_reproduction_tables():
-    text = (ROOT / "README.md").read_text()
+def test_the_results_page_shows_the_committed_reproduction_tables():
+    text = (ROOT / "docs" / "results.md").read_text()
     generated = (RESULTS / "reproduction.md").read_text().split("\n\n", 1)[1]
-    assert readme_block(text) == generated, "run `auvctl report results --readme README.md`"
+    assert readme_block(text) == generated, "run `auvctl report results --readme docs/results.md`"
 
 
 def test_update_readme_replaces_only_the_block():

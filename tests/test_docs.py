@@ -1,0 +1,157 @@
+"""The README, the documentation site and the release: short, generated, strict, versioned."""
+
+import csv
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from auvctl.evaluation.blocks import (
+    MARKERS,
+    bench_markdown,
+    block,
+    headline_markdown,
+    update_blocks,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+PAGES = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
+#: what a user's clone cannot resolve: tracker numbers, folders beside the clone, the
+#: machine the project was built on
+FORBIDDEN = re.compile(
+    r"issue #?\d|#1\d\b|\.\./shared|this machine|this workplace|session \d", re.IGNORECASE
+)
+
+
+def _summary() -> list[dict]:
+    with (RESULTS / "summary.csv").open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_the_readme_is_short_and_starts_with_the_two_commands():
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 200, len(lines)
+    first_screen = "\n".join(lines[:40])
+    assert "make compare" in first_screen and "make test" in first_screen
+    assert "results/episode_hdao_high_speed.gif" in first_screen
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_page_points_outside_the_clone(page):
+    hits = [m.group(0) for m in FORBIDDEN.finditer(page.read_text())]
+    assert not hits, f"{page.name}: {hits[:5]}"
+
+
+def test_the_headline_tables_are_generated_from_the_committed_results():
+    meta = json.loads((RESULTS / "run.json").read_text())
+    want = headline_markdown(_summary(), meta)
+    fix = "auvctl report results --readme README.md --readme docs/results.md"
+    for page in (ROOT / "README.md", ROOT / "docs" / "results.md"):
+        assert block(page.read_text(), "headline") == want, f"{page.name}: run `{fix}`"
+    # every method x scenario, Avoid % and rudder
+    rows = [r for r in want.splitlines() if r.startswith("| ") and not r.startswith("| method")]
+    assert len(rows) == len({r["method"] for r in _summary()}) == len(meta["methods"])
+    assert all(r.count("|") == 8 for r in rows)
+
+
+def test_the_results_page_shows_the_committed_reproduction_and_bench_tables():
+    text = (ROOT / "docs" / "results.md").read_text()
+    generated = (RESULTS / "reproduction.md").read_text().split("\n\n", 1)[1]
+    assert block(text, "reproduction") == generated
+    bench = RESULTS / "bench.json"
+    assert bench.exists(), "make bench"
+    assert block(text, "bench") == bench_markdown(json.loads(bench.read_text()))
+
+
+def test_update_blocks_replaces_only_what_is_marked():
+    start, end = MARKERS["headline"]
+    text = f"intro\n{start}\nold\n{end}\nrest\n"
+    new, done = update_blocks(text, {"headline": "new\n", "bench": "b\n"})
+    assert new == f"intro\n{start}\nnew\n{end}\nrest\n" and done == ["headline"]
+    with pytest.raises(ValueError, match="markers"):
+        update_blocks("no markers", {"headline": "x"})
+    with pytest.raises(ValueError, match="never ends"):
+        update_blocks(f"{start}\nno end", {"headline": "x"})
+
+
+def test_headline_markdown_rounds_and_marks_missing_cells():
+    summary = [
+        {"method": "hdao", "scenario": "static", "avoid_pct": 99.0, "rud_tv_deg_mean": 105.6},
+        {"method": "rmpc", "scenario": "static", "avoid_pct": 0.0, "rud_tv_deg_mean": "nan"},
+    ]
+    out = headline_markdown(summary, {"runs": 100, "base_seed": 2026, "git_commit": "abc"})
+    assert "| HDAO | 99 | 106 |" in out and "| RMPC | 0 | - |" in out
+
+
+def test_bench_files_keep_each_machine_apart(tmp_path):
+    from auvctl.commands.bench import record
+
+    path = tmp_path / "bench.json"
+    a = {"cpu": "CPU A", "platform": "platform: CPU A (x86_64)", "results": {"sim": {
+        "single_step_us": 2.0}}}  # fmt: skip
+    b = {"cpu": "CPU B", "platform": "platform: CPU B (x86_64)", "results": {"sim": {
+        "single_step_us": 3.0}}}  # fmt: skip
+    record(path, a)
+    record(path, b)
+    data = record(path, {**a, "results": {"sim": {"single_step_us": 1.5}}})  # A again
+    assert [m["cpu"] for m in data["machines"]] == ["CPU A", "CPU B"]
+    table = bench_markdown(json.loads(path.read_text()))
+    header = table.splitlines()[0]
+    assert "CPU A" in header and "CPU B" in header
+    row = next(r for r in table.splitlines() if r.startswith("| single-vehicle"))
+    assert row.endswith("| 1.50 | 3.00 |")  # each figure under its own machine's name
+    assert "| - | - |" in table  # what neither measured
+
+
+def test_the_committed_bench_file_names_its_cpu_and_platform():
+    data = json.loads((RESULTS / "bench.json").read_text())
+    assert data["machines"]
+    for m in data["machines"]:
+        assert m["cpu"] and m["platform"].startswith(f"platform: {m['cpu']} (")
+        assert set(m["results"]) >= {"sim", "env", "mpc"}
+
+
+def test_one_version_and_a_changelog_entry_for_it():
+    from importlib.metadata import version
+
+    import auvctl
+
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    project = pyproject.split("[project]", 1)[1].split("\n[", 1)[0]
+    assert 'dynamic = ["version"]' in project and "\nversion =" not in project
+    assert 'version = { attr = "auvctl.__version__" }' in pyproject
+    assert version("auvctl") == auvctl.__version__
+    changelog = (ROOT / "CHANGELOG.md").read_text()
+    assert f"## [{auvctl.__version__}]" in changelog
+    assert re.fullmatch(r"\d{4}\.\d{2}\.\d{2}\n", (ROOT / "models" / "VERSION").read_text())
+
+
+def test_auvctl_models_prints_the_weights_version(capsys):
+    from auvctl.cli import main
+
+    assert main(["models"]) == 0
+    version = (ROOT / "models" / "VERSION").read_text().strip()
+    assert capsys.readouterr().out.startswith(f"weights version {version} ")
+
+
+def test_the_documentation_site_builds_strictly(tmp_path):
+    """A broken link, a missing page or an API object that cannot be found fails."""
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("mkdocstrings")
+    p = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    api = (tmp_path / "api" / "index.html").read_text()
+    for name in ("AUVAvoidEnv", "Controller", "resolve", "run_compare"):
+        assert name in api
