@@ -23,9 +23,11 @@ import json
 import os
 import shutil
 from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from auvctl import __version__
 from auvctl.errors import UserError
 
 RULE = (
@@ -189,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
     (dest / "selection.json").write_text(
         json.dumps(
             {
+                "auvctl_version": __version__,
                 "rule": RULE.format(episodes=args.episodes),
                 "episodes_per_scenario": args.episodes,
                 "chosen_seed": chosen["seed"],
@@ -209,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
         )
         + "\n"
     )
+    # the weights' citable version: the date the set in this folder was last shipped
+    (Path(args.models) / "VERSION").write_text(datetime.now(UTC).strftime("%Y.%m.%d") + "\n")
     print(
         f"ship: {args.method} seed {chosen['seed']} {chosen['policy']} "
         f"({100 * chosen['mean_success']:.1f} % over {args.episodes} train-eval episodes per "

@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -149,6 +150,10 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
     sel = json.loads((models / "ppo" / "selection.json").read_text())
     assert sel["chosen_seed"] == 1 and len(sel["candidates"]) == 2
     assert sel["chosen_policy"] == "policy"  # a tie goes to the later policy
+    from auvctl import __version__
+
+    assert sel["auvctl_version"] == __version__
+    assert re.fullmatch(r"\d{4}\.\d{2}\.\d{2}\n", (models / "VERSION").read_text())
     assert (models / "ppo" / "curves" / "seed0" / "eval.csv").exists()
     assert (models / "ppo" / "policy.safetensors").read_bytes() == (
         dirs[1] / "policy.safetensors"
@@ -167,6 +172,10 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
     from auvctl.commands.models import per_method, summary
 
     assert per_method(models)[2] == "| ppo | 2 | 60.0, 90.0 | 75.0 | 1, policy, 90.0 |"
+    from auvctl.commands.models import weights_version
+
+    assert weights_version(models) == (models / "VERSION").read_text().strip()
+    assert weights_version(tmp_path / "nothing") is None
     listed = summary(models)
     assert [r["seed"] for r in listed if r["shipped"]] == [1] and listed[0]["env_steps"] == 512
     from conftest import assert_user_error

@@ -59,6 +59,17 @@ def _last_wall(curves: Path) -> tuple[float, int]:
     return float(rows[-1]["wall_s"]), int(rows[-1]["step"])
 
 
+def weights_version(folder: Path) -> str | None:
+    """The citable version of the weights in ``folder`` (its ``VERSION`` file: the date the
+    set was last shipped, YYYY.MM.DD), or None where it has none."""
+    f = folder / "VERSION"
+    try:
+        text = f.read_text().strip()
+    except OSError:
+        return None
+    return text or None
+
+
 def summary(folder: Path) -> list[dict[str, Any]]:
     out = []
     for sel_path in sorted(folder.glob("*/selection.json")):
@@ -101,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     if not rows:
         print(f"models: no shipped weights in {folder} (train and `auvctl ship` them)")
         return 0
+    version = weights_version(folder)
+    print(f"weights version {version or 'unknown (no VERSION file)'} ({folder})")
     print(
         "| method | seed | shipped | env steps | wall (min) | best periodic train-eval success "
         "(at step) | final periodic | re-evaluated by ship: best_policy / final policy |"
