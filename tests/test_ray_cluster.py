@@ -8,6 +8,7 @@ a token of the test's own in ``RAY_AUTH_TOKEN``), as Ray's docs ask of clusters;
 import os
 import secrets
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -15,11 +16,18 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("ray")
-PORT = "6391"
+
+
+def _free_port() -> str:
+    """A port no other process holds now (tests may run side by side: no fixed port)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return str(s.getsockname()[1])
 
 
 @pytest.mark.slow
 def test_compare_on_a_ray_cluster_is_byte_identical(tmp_path):
+    PORT = _free_port()
     ray_bin = Path(sys.executable).with_name("ray")
     if not ray_bin.exists() and not shutil.which("ray"):
         pytest.skip("the ray command is not installed")
