@@ -45,6 +45,7 @@ NOT_IN_EPISODES = frozenset(
         "auvctl.hdao/cli.py",
         "auvctl.hdao/curves.py",
         "auvctl.hdao/trainer.py",
+        "auvctl.evaluation/benchfile.py",
         "auvctl.evaluation/blocks.py",
         "auvctl.evaluation/cli.py",
         "auvctl.evaluation/fingerprint.py",

@@ -89,7 +89,7 @@ def test_headline_markdown_rounds_and_marks_missing_cells():
 
 
 def test_bench_files_keep_each_machine_apart(tmp_path):
-    from auvctl.commands.bench import record
+    from auvctl.evaluation.benchfile import record
 
     path = tmp_path / "bench.json"
     a = {"cpu": "CPU A", "platform": "platform: CPU A (x86_64)", "results": {"sim": {

@@ -15,7 +15,6 @@ import importlib
 import json
 import os
 from collections.abc import Callable
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +28,8 @@ TARGETS: dict[str, str] = {
     "mpc": "auvctl.baselines.rmpc.bench:bench_mpc",
     "train": "auvctl.hdao.bench:bench_train",
 }
+#: writes ``--out`` and the ``--readme`` tables (:func:`auvctl.evaluation.benchfile.record_run`)
+RECORD = "auvctl.evaluation.benchfile:record_run"
 #: what ``auvctl bench all`` runs (train is left out: minutes, and it needs torch)
 ALL = ("sim", "env", "mpc")
 
@@ -67,20 +68,6 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     return run
 
 
-def write_bench_blocks(bench: dict[str, Any], files: list[str]) -> None:
-    """Rewrite the bench block of every file in ``files`` from ``bench``."""
-    from auvctl.evaluation.blocks import bench_markdown, update_blocks
-
-    for f in files:
-        path = Path(f)
-        try:
-            text, _ = update_blocks(path.read_text(), {"bench": bench_markdown(bench)})
-            path.write_text(text)
-        except (OSError, ValueError) as exc:
-            raise UserError(f"--readme {path}: {exc}") from None
-        print(f"bench: table rewritten in {path}")
-
-
 def _measure(name: str, args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     mod, func = TARGETS[name].split(":")
     result: dict[str, Any]
@@ -94,48 +81,6 @@ def load_average() -> list[float] | None:
         return [round(x, 2) for x in os.getloadavg()]
     except OSError:  # pragma: no cover - not on Linux or macOS
         return None
-
-
-def machine_entry(
-    results: dict[str, Any], command: str, load: dict[str, Any] | None = None
-) -> dict[str, Any]:
-    """One machine's entry of bench.json: its CPU, the platform line ``auvctl compare``
-    prints, when, which code, the load average before and after (``load``), and the
-    figures per target."""
-    from auvctl import __version__
-    from auvctl.evaluation.reproducibility import platform_line
-    from auvctl.provenance import git_commit
-
-    line = platform_line()
-    cpu = line.removeprefix("platform: ").split(" (", 1)[0]
-    return {
-        "cpu": cpu,
-        "platform": line,
-        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
-        "auvctl_version": __version__,
-        "git_commit": git_commit(),
-        "command": command,
-        "load_avg": load or {},
-        "results": results,
-    }
-
-
-def record(path: Path, entry: dict[str, Any]) -> dict[str, Any]:
-    """Write ``entry`` into the bench file at ``path``, replacing the entry of the same CPU
-    and keeping every other machine's; returns the file's content."""
-    data: dict[str, Any] = {"machines": []}
-    if path.exists():
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise UserError(f"--out {path}: not a bench file ({exc})") from None
-        if not isinstance(data, dict) or not isinstance(data.get("machines"), list):
-            raise UserError(f"--out {path}: not a bench file (no list of machines)")
-    others = [m for m in data["machines"] if m.get("cpu") != entry["cpu"]]
-    data["machines"] = sorted([*others, entry], key=lambda m: str(m.get("cpu")))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-    return data
 
 
 def run(args: argparse.Namespace) -> int:
@@ -158,7 +103,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         command = f"auvctl bench {args.target}{' --quick' * args.quick} --out {args.out}"
         load = {"before": before, "after": load_average()}
-        data = record(Path(args.out), machine_entry(results, command, load))
-        print(f"bench: recorded in {args.out}")
-        write_bench_blocks(data, args.readme)
+        # the bench file and the tables made from it belong to the harness (evaluation/):
+        # reached by name, as the targets are, so the core imports none of it
+        mod, func = RECORD.split(":")
+        getattr(importlib.import_module(mod), func)(Path(args.out), results, command, load,
+                                                    args.readme)  # fmt: skip
     return 0
