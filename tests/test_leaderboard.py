@@ -2,6 +2,7 @@
 
 import csv
 
+import pytest
 from conftest import assert_user_error
 
 from auvctl.cli import main
@@ -64,10 +65,16 @@ def test_the_committed_results_were_made_by_this_code():
     assert not stale, f"made by other code ({fix}): {stale[:5]}"
 
 
+@pytest.mark.slow
 def test_the_committed_tables_have_this_codes_layout(tmp_path):
     """auvctl report on a copy of results/ writes the committed tables' layout and wording
     (every number masked: the figures' last digits may depend on the CPU's rounding), so a
-    change to the report's code is not left with stale committed tables."""
+    change to the report's code is not left with stale committed tables.
+
+    Slow (a full report of results/, about a minute): in the default run
+    tests/test_reproduction.py::test_report_regenerates_the_committed_results covers the
+    same files byte for byte on the CPUs whose results match (x86-64-v3); this masked form
+    is for the others (`make test-all`)."""
     import re
     import shutil
     from pathlib import Path

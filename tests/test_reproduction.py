@@ -19,7 +19,8 @@ from auvctl.evaluation.reproduction import (
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
-REGENERATED = ("summary.csv", "paired.csv", "table4.tex", "table5.tex", "table6.tex")
+REGENERATED = ("summary.csv", "paired.csv", "table4.tex", "table5.tex", "table6.tex",
+               "table_all.tex")  # fmt: skip
 
 
 def _copy_inputs(src: Path, dst: Path) -> None:
