@@ -110,6 +110,10 @@ def run_compare_cli(args: argparse.Namespace) -> int:
 
     if args.strict and not args.expect:
         raise UserError("--strict needs --expect CSV (the file to reproduce)")
+    if args.expect:
+        from auvctl.evaluation.reproducibility import check_expected
+
+        check_expected(Path(args.expect))
     if args.current_origin is not None and not args.current:
         raise UserError("--current-origin needs --current FILE.nc (the file it places)")
     if args.ray_address and args.executor != "ray":
@@ -245,25 +249,37 @@ def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace
 
 def run_report_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.report import write_report
+    from auvctl.evaluation.reproduction import update_readme
+    from auvctl.safeio import MIB, read_text_capped
 
     folder = Path(args.folder)
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
+    text = None
+    if args.readme:  # checked before anything is written
+        path = Path(args.readme)
+        text = read_text_capped(path, 16 * MIB, f"--readme {path}")
+        try:
+            update_readme(text, "")
+        except ValueError as exc:
+            raise UserError(f"--readme {path}: {exc}") from None
+    if args.html:
+        try:
+            import plotly  # noqa: F401
+        except ImportError:
+            raise UserError("--html needs plotly: pip install 'auvctl[html]'") from None
     res = write_report(folder)
     print(f"report: regenerated tables and figures in {folder}")
     if args.html:
         from auvctl.evaluation.html3d import write_html
 
         print(f"report: 3-D view in {write_html(folder)}")
-    if args.readme:
-        from auvctl.evaluation.reproduction import update_readme
-
+    if text is not None:
         path = Path(args.readme)
         try:
-            text = path.read_text()
             path.write_text(update_readme(text, res["reproduction"]))
-        except (OSError, ValueError) as exc:
-            raise UserError(f"--readme {path}: {exc}") from None
+        except OSError as exc:
+            raise UserError(f"--readme {path}: {exc.strerror or exc}") from None
         print(f"report: reproduction tables and claims copied into {path}")
     return 0
 
