@@ -51,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"unknown bench target {args.target!r}; choose from {', '.join(TARGETS)}")
     if not 1 <= args.processes <= 64:
         raise UserError("--processes must be between 1 and 64")
+    if args.set and args.target != "train":
+        raise UserError(f"--set goes with bench train; bench {args.target} takes no settings")
     mod, func = target.split(":")
     result: dict[str, Any]
     result, text = getattr(importlib.import_module(mod), func)(args)
