@@ -147,3 +147,15 @@ def test_opt_out_marker_skips_a_block(tmp_path):
     page = tmp_path / "p.md"
     page.write_text("```python\na = 1\n```\n\n<!-- no-test -->\n```python\nb = 2\n```\n")
     assert [c for _, c in blocks(page)] == ["a = 1\n"]
+
+
+def test_the_environment_page_says_what_a_non_finite_action_does():
+    """docs/environment.md and the environment agree: inf is refused, as NaN is."""
+    from auvctl.env.gym_env import AUVAvoidEnv
+
+    text = " ".join((ROOT / "docs" / "environment.md").read_text().split())
+    assert "NaN, +inf and -inf are **rejected**" in text
+    env = AUVAvoidEnv(scenario="static")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="not finite"):
+        env.step(np.array([np.inf, 0.0, 0.0]))
