@@ -296,12 +296,16 @@ def run_report_cli(args: argparse.Namespace) -> int:
 
 
 def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
-    from auvctl.evaluation.robustness import ROBUSTNESS_RUNS, ROBUSTNESS_SEED, SWEEPS
+    from auvctl.evaluation.robustness_settings import (
+        ROBUSTNESS_RUNS,
+        ROBUSTNESS_SEED,
+        SWEEP_NAMES,
+    )
 
     sp.add_argument(
         "--sweeps",
         default="all",
-        help=f"comma-separated built-in sweeps: {', '.join(SWEEPS)}, or all (default)",
+        help=f"comma-separated built-in sweeps: {', '.join(SWEEP_NAMES)}, or all (default)",
     )
     sp.add_argument(
         "--sweep",

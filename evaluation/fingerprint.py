@@ -67,6 +67,7 @@ NOT_IN_EPISODES = frozenset(
         "auvctl.evaluation/reproduction.py",
         "auvctl.evaluation/robustness.py",
         "auvctl.evaluation/robustness_report.py",
+        "auvctl.evaluation/robustness_settings.py",
         "auvctl.evaluation/ship.py",
         "auvctl.evaluation/show.py",
         "auvctl.evaluation/stats.py",

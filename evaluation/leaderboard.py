@@ -26,8 +26,6 @@ import numpy as np
 
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
-from auvctl.evaluation.report import load_episodes
-from auvctl.evaluation.stats import mcnemar_exact, wilson_interval
 
 #: what two compare folders must share to be ranked together (run.json keys)
 MUST_MATCH = ("base_seed", "runs", "scenarios", "code_fingerprint", "condition")
@@ -65,6 +63,8 @@ def _short(v: Any) -> str:
 
 
 def _row(method: str, source: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    from auvctl.evaluation.stats import wilson_interval
+
     succ = [r for r in rows if r["success"]]
     lo, hi = wilson_interval(len(succ), len(rows))
 
@@ -82,6 +82,10 @@ def _row(method: str, source: str, rows: list[dict[str, Any]]) -> dict[str, Any]
 
 def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
     """(ranked rows, paired tests of every submitted method against every base method)."""
+    # here, not at the top: `auvctl leaderboard --help` imports neither (scipy)
+    from auvctl.evaluation.report import load_episodes
+    from auvctl.evaluation.stats import mcnemar_exact
+
     by_method: dict[str, tuple[str, list[dict[str, Any]]]] = {}
     base_rows = load_episodes(base)
     for r in base_rows:

@@ -22,12 +22,12 @@ from auvctl.env import make_config
 from auvctl.env.engine import AUVAvoidCore
 from auvctl.errors import UserError
 from auvctl.evaluation.compare import CompareSettings, run_compare
+
+# the defaults live in a module that imports nothing (re-exported here)
+from auvctl.evaluation.robustness_settings import ROBUSTNESS_RUNS as ROBUSTNESS_RUNS
+from auvctl.evaluation.robustness_settings import ROBUSTNESS_SEED as ROBUSTNESS_SEED
+from auvctl.evaluation.robustness_settings import SWEEP_NAMES
 from auvctl.world.scenarios import SCENARIOS, get_scenario
-
-#: base seed of the robustness runs (a documented range: auvctl.evaluation.seed_ranges)
-ROBUSTNESS_SEED = 4242
-
-ROBUSTNESS_RUNS = 50
 
 
 @dataclass(frozen=True)
@@ -133,6 +133,7 @@ SWEEPS: dict[str, Sweep] = {
         ),
     )
 }
+assert tuple(SWEEPS) == SWEEP_NAMES, "robustness_settings.SWEEP_NAMES is out of date"
 
 
 #: the scenario parts whose fields ``--sweep`` may vary (besides numeric scenario fields)

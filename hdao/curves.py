@@ -12,7 +12,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from auvctl.errors import UserError
 from auvctl.figures import save_figure
@@ -38,6 +37,8 @@ def _band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     mean = np.nanmean(values, axis=0)
     n = np.sum(np.isfinite(values), axis=0)
     sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
+    from scipy import stats  # here: `auvctl plot --help` stays fast
+
     half = np.where(n > 1, stats.t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(n), 0.0)
     return mean, mean - half, mean + half
 

@@ -217,3 +217,33 @@ def test_compare_passes_method_options(tmp_path):
                       tmp_path, match="rmpc is not among --methods")  # fmt: skip
     assert_user_error([*base, "--method-option", "k_rep=3", "--out", str(tmp_path / "c")],
                       tmp_path, match="METHOD.KEY=VALUE")  # fmt: skip
+
+
+HEAVY = ("scipy", "matplotlib", "torch", "pandas", "numba", "casadi", "stable_baselines3",
+         "auvctl.evaluation.report")  # fmt: skip
+
+
+@pytest.mark.parametrize("command", [None, *__import__("auvctl.cli").cli.COMMANDS])
+def test_help_imports_nothing_heavy(command):
+    """`auvctl --help` and `auvctl COMMAND --help` register only what they show: no
+    scipy, matplotlib, torch, ... (checked in sys.modules of a fresh interpreter)."""
+    argv = ["--help"] if command is None else [command, "--help"]
+    code = (
+        "import sys\nfrom auvctl.cli import main\n"
+        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+        f"print('heavy:', [m for m in {HEAVY!r} if m in sys.modules])"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "usage:" in p.stdout
+    assert p.stdout.splitlines()[-1] == "heavy: []", f"{argv}: {p.stdout.splitlines()[-1]}"
+
+
+def test_every_command_is_registered_when_named(capsys):
+    from auvctl.cli import COMMANDS, build_parser
+
+    for name in COMMANDS:
+        _, runners = build_parser([name])
+        assert list(runners) == [name]
+    _, runners = build_parser(None)
+    assert list(runners) == list(COMMANDS)

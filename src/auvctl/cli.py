@@ -88,10 +88,24 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> tuple[
-    argparse.ArgumentParser, dict[str, Callable[[argparse.Namespace], int]]
-]:
-    """The top-level parser and the run function of each subcommand."""
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word not an option), or None."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word
+    return None
+
+
+def build_parser(
+    argv: Sequence[str] | None = None,
+) -> tuple[argparse.ArgumentParser, dict[str, Callable[[argparse.Namespace], int]]]:
+    """The top-level parser and the run function of each subcommand that ``argv`` names.
+
+    Only the subcommand named in ``argv`` is imported and gets its arguments (all of them
+    with ``argv`` None); the others are listed by their help line alone, so
+    ``auvctl --help`` and ``auvctl COMMAND --help`` import no more than they need."""
     from auvctl import __version__
 
     parser = _Parser(
@@ -101,17 +115,20 @@ def build_parser() -> tuple[
     )
     parser.add_argument("--version", action="version", version=f"auvctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    wanted = None if argv is None else _command_of(argv)
     runners: dict[str, Callable[[argparse.Namespace], int]] = {}
     for name, (help_line, target) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_line, description=help_line)
-        mod, func = target.split(":")
-        runners[name] = getattr(importlib.import_module(mod), func)(sp)
+        if argv is None or name == wanted:
+            mod, func = target.split(":")
+            runners[name] = getattr(importlib.import_module(mod), func)(sp)
     return parser, runners
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``auvctl`` console script; returns the exit code."""
-    parser, runners = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser, runners = build_parser(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
