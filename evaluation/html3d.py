@@ -3,6 +3,7 @@
 ``auvctl report DIR --html`` writes ``DIR/trajectories_3d.html``: one scene per scenario
 (its first saved run), every method's path, the start and goal, and the obstacles where
 they were at the start (spheres) with their tracks (thin lines). Depth points down.
+plotly's script is written beside it (``DIR/plotly.min.js``), so the page needs no network.
 """
 
 from __future__ import annotations
@@ -75,5 +76,6 @@ def write_html(folder: Path) -> Path:
                                zaxis_title="depth (m)", zaxis_autorange="reversed",
                                aspectmode="data")  # fmt: skip
     out = Path(folder) / "trajectories_3d.html"
-    fig.write_html(out, include_plotlyjs="cdn")
+    # plotly.min.js beside the file, not from a CDN: the view works offline
+    fig.write_html(out, include_plotlyjs="directory")
     return out

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -47,8 +49,11 @@ def _scenario(meta: dict[str, Any], name: str) -> Any:
     return get_scenario(name).with_overrides(**overrides) if overrides else get_scenario(name)
 
 
-def replay(folder: Path, method: str, scenario: str, run: int, every: int) -> tuple[list, str]:
-    """The frames of one episode and how it ended (checked against its row)."""
+def replay(
+    folder: Path, method: str, scenario: str, run: int, every: int, progress: bool = False
+) -> tuple[list, str]:
+    """The frames of one episode and how it ended (checked against its row); with
+    ``progress``, a line on stderr every 10 frames."""
     from auvctl.env.config import make_config
     from auvctl.env.episode import controller_config, controller_view, play_episode
     from auvctl.env.gym_env import AUVAvoidEnv
@@ -80,9 +85,14 @@ def replay(folder: Path, method: str, scenario: str, run: int, every: int) -> tu
         ctrl.reset(int(row["seed"]), {**controller_view(info), "config": controller_config(cfg)})
         frames.append(env.render())
 
+    total = round(sc.time_limit / sc.dt) // every + 2  # at most, if it times out
+
     def step(k: int, info: dict[str, Any]) -> None:
         if k % every == 0:
             frames.append(env.render())
+            if progress and len(frames) % 10 == 0:
+                sys.stderr.write(f"show: {len(frames)} frames (t = {info['t']:.0f} s; at "
+                                 f"most {total})\n")  # fmt: skip
 
     act = lambda obs, info: np.asarray(ctrl.act(obs, info), dtype=np.float64)  # noqa: E731
     end = play_episode(env, act, int(row["seed"]), on_reset=reset, on_step=step)
@@ -92,8 +102,19 @@ def replay(folder: Path, method: str, scenario: str, run: int, every: int) -> tu
     return frames, end.outcome
 
 
+def check_output(out: Path) -> None:
+    """UserError, before anything is rendered, unless ``out`` is a .gif, or an .mp4 with
+    ffmpeg on the PATH."""
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise UserError(f"--out {out}: write a .gif or an .mp4")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise UserError("an .mp4 needs ffmpeg on the PATH; write a .gif instead")
+
+
 def save(frames: list[np.ndarray], out: Path, fps: float) -> None:
     """Write ``frames`` as a GIF (Pillow) or MP4 (matplotlib with ffmpeg)."""
+    check_output(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".gif":
         from PIL import Image
@@ -102,8 +123,6 @@ def save(frames: list[np.ndarray], out: Path, fps: float) -> None:
         imgs[0].save(out, save_all=True, append_images=imgs[1:], duration=int(1000 / fps),
                      loop=0, optimize=True)  # fmt: skip
         return
-    if out.suffix.lower() != ".mp4":
-        raise UserError(f"--out {out}: write a .gif or an .mp4")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,6 +150,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("--run", type=int, required=True, help="the run index (0, 1, ...)")
     sp.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
     sp.add_argument("--every", type=int, default=10, help="environment steps per frame (10)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     return run
 
 
@@ -142,8 +162,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--every must be at least 1")
     if not (folder / "episodes.csv").exists():
         raise UserError(f"{folder} is not a compare folder (no episodes.csv)")
+    check_output(Path(args.out))
     try:
-        frames, outcome = replay(folder, args.method, args.scenario, args.run, args.every)
+        frames, outcome = replay(folder, args.method, args.scenario, args.run, args.every,
+                                 progress=not args.no_progress)  # fmt: skip
     except (MethodUnavailable, ValueError) as exc:
         raise UserError(str(exc).splitlines()[0]) from None
     save(frames, Path(args.out), fps=10.0 / args.every * 2)  # twice real time

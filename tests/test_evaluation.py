@@ -391,3 +391,6 @@ def test_report_html_3d_view(tmp_path):
     assert main(["report", str(out), "--html"]) == 0
     html = (out / "trajectories_3d.html").read_text()
     assert "plotly" in html and "APF" in html
+    # offline: the script beside the page, nothing from a CDN
+    assert 'src="plotly.min.js"' in html and "cdn.plot.ly" not in html
+    assert (out / "plotly.min.js").stat().st_size > 100_000
