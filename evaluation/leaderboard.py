@@ -27,8 +27,10 @@ import numpy as np
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
 
-#: what two compare folders must share to be ranked together (run.json keys)
-MUST_MATCH = ("base_seed", "runs", "scenarios", "code_fingerprint", "condition")
+#: what two compare folders must share to be ranked together (run.json keys); a run of
+#: fewer runs per scenario is ranked on the same prefix of the base (runs 0..N-1 are the
+#: same episodes)
+MUST_MATCH = ("base_seed", "scenarios", "code_fingerprint", "condition")
 COLUMNS = ("rank", "method", "source", "episodes", "avoid_pct", "avoid_lo", "avoid_hi",
            "time_s_mean", "rud_tv_deg_mean", "min_dis_m_mean")  # fmt: skip
 ALPHA = 0.05
@@ -44,9 +46,17 @@ def _meta(folder: Path) -> dict[str, Any]:
         raise UserError(f"{path} is not a run description written by compare") from None
 
 
-def check_same_episodes(base: Path, run: Path) -> None:
-    """UserError unless ``run`` played exactly ``base``'s episodes."""
+def check_same_episodes(base: Path, run: Path) -> int:
+    """``run``'s runs per scenario; UserError unless ``run`` played ``base``'s episodes
+    (all of them, or runs 0..N-1 of each scenario: the same prefix)."""
     a, b = _meta(base), _meta(run)
+    n, n_base = b.get("runs"), a.get("runs")
+    if not (isinstance(n, int) and isinstance(n_base, int) and 1 <= n <= n_base):
+        raise UserError(
+            f"{run} did not run the episodes of {base}: its runs differ ({n} against "
+            f"{n_base}: at most the base's); rerun it with "
+            f"`auvctl compare --seed {a.get('base_seed')} --runs {n_base}` on the same auvctl"
+        )
     for key in MUST_MATCH:
         if a.get(key) != b.get(key):
             raise UserError(
@@ -55,6 +65,12 @@ def check_same_episodes(base: Path, run: Path) -> None:
                 f"`auvctl compare --seed {a.get('base_seed')} --runs {a.get('runs')}` "
                 "on the same auvctl"
             )
+    return n
+
+
+def prefix_runs(base: Path, runs: list[Path]) -> int:
+    """The runs per scenario ranked: the fewest of any of ``runs`` (each checked)."""
+    return min(check_same_episodes(base, run) for run in runs)
 
 
 def _short(v: Any) -> str:
@@ -81,23 +97,25 @@ def _row(method: str, source: str, rows: list[dict[str, Any]]) -> dict[str, Any]
 
 
 def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
-    """(ranked rows, paired tests of every submitted method against every base method)."""
+    """(ranked rows, paired tests of every submitted method against every base method),
+    on runs 0..N-1 of every scenario, N the fewest runs of any submission."""
     # here, not at the top: `auvctl leaderboard --help` imports neither (scipy)
     from auvctl.evaluation.report import load_episodes
     from auvctl.evaluation.stats import mcnemar_exact
 
-    by_method: dict[str, tuple[str, list[dict[str, Any]]]] = {}
-    base_rows = load_episodes(base)
-    for r in base_rows:
-        by_method.setdefault(r["method"], (str(base), []))[1].append(r)
-    mine: list[str] = []
     seen = {base.resolve()}
     for run in runs:
         if run.resolve() in seen:
             raise UserError(f"{run} is given twice (or is the base folder); give each run once")
         seen.add(run.resolve())
-        check_same_episodes(base, run)
-        for r in load_episodes(run):
+    n = prefix_runs(base, runs)
+    by_method: dict[str, tuple[str, list[dict[str, Any]]]] = {}
+    for r in load_episodes(base):
+        if r["run"] < n:
+            by_method.setdefault(r["method"], (str(base), []))[1].append(r)
+    mine: list[str] = []
+    for run in runs:
+        for r in (r for r in load_episodes(run) if r["run"] < n):
             m = r["method"]
             if m in by_method and by_method[m][0] != str(run):
                 raise UserError(
@@ -129,7 +147,11 @@ def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
     return table, tests
 
 
-def write(out: Path, table: list[dict], tests: list[dict], base: Path) -> None:
+def write(
+    out: Path, table: list[dict], tests: list[dict], base: Path, n_runs: int | None = None
+) -> None:
+    """leaderboard.csv and leaderboard.md in ``out`` (``n_runs``: the runs per scenario
+    ranked, when fewer than the base's)."""
     out.mkdir(parents=True, exist_ok=True)
     with (out / "leaderboard.csv").open("w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
@@ -137,9 +159,11 @@ def write(out: Path, table: list[dict], tests: list[dict], base: Path) -> None:
         for t in table:
             w.writerow([f"{t[c]:.4g}" if isinstance(t[c], float) else t[c] for c in COLUMNS])
     meta = _meta(base)
+    n = meta.get("runs") if n_runs is None else n_runs
+    runs = f"{n} runs per scenario" + ("" if n == meta.get("runs") else f" (runs 0..{n - 1})")
     md = ["# Leaderboard", "",
           f"On the episodes of `{base}`: base seed {meta.get('base_seed')}, "
-          f"{meta.get('runs')} runs per scenario, condition {meta.get('condition', 'nominal')}. "
+          f"{runs}, condition {meta.get('condition', 'nominal')}. "
           "Avoid % pooled over the scenarios [Wilson 95 %]; time, rudder and clearance are "
           "means over successful runs.", "",
           "| rank | method | from | episodes | Avoid % | time s | rudder deg | clearance m |",
@@ -177,7 +201,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 def run(args: argparse.Namespace) -> int:
     base, runs = Path(args.base), [Path(r) for r in args.runs]
     table, tests = leaderboard(base, runs)
-    write(Path(args.out), table, tests, base)
+    write(Path(args.out), table, tests, base, prefix_runs(base, runs))
     top = table[0]
     print(f"leaderboard: {len(table)} methods, first {top['method']} "
           f"({top['avoid_pct']:.1f} %); {args.out}/leaderboard.md")  # fmt: skip

@@ -135,6 +135,10 @@ def test_hostile_actions_are_clipped_or_rejected():
     for bad in ([0.0, np.nan, 0.0], [np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf]):
         with pytest.raises(ValueError, match="not finite"):
             env.step(np.array(bad))
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
+    assert "NaN, +inf and -inf are **rejected**" in " ".join(page.split())  # as the docs say
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(4))
     with pytest.raises(ValueError, match="numbers"):

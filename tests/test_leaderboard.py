@@ -41,6 +41,25 @@ def test_other_episodes_are_refused(tmp_path):
                       match="not a compare folder")  # fmt: skip
 
 
+def test_a_shorter_run_is_ranked_on_the_same_prefix_of_the_base(tmp_path, monkeypatch):
+    """Runs 0..N-1 are the same episodes whatever --runs is: a run of fewer runs per
+    scenario joins on the base's first N; one of more is refused."""
+    from auvctl.evaluation import registry
+
+    base, mine, more = tmp_path / "base", tmp_path / "mine", tmp_path / "more"
+    _compare(base, "apf", runs=3)
+    monkeypatch.setattr(
+        registry, "_entry_points", lambda: {"seeker": "fake_controllers:make_straight"}
+    )
+    _compare(mine, "seeker", runs=2)
+    assert main(["leaderboard", str(base), str(mine), "--out", str(tmp_path / "lb")]) == 0
+    rows = {r["method"]: r for r in csv.DictReader((tmp_path / "lb" / "leaderboard.csv").open())}
+    assert rows["apf"]["episodes"] == rows["seeker"]["episodes"] == "2"
+    assert "2 runs per scenario (runs 0..1)" in (tmp_path / "lb" / "leaderboard.md").read_text()
+    _compare(more, "seeker", runs=4)
+    assert_user_error(["leaderboard", str(base), str(more)], tmp_path, match="runs differ")
+
+
 def test_a_run_given_twice_is_refused(tmp_path):
     base = tmp_path / "base"
     _compare(base, "apf")
