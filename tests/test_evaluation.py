@@ -115,7 +115,7 @@ def test_resume_after_sigkill_gives_the_same_files(tmp_path):
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ep = out / "episodes.csv"
-    deadline = time.time() + 120
+    deadline = time.time() + 600  # a cold cache compiles first; the loop ends at 2 rows
     while time.time() < deadline:
         if ep.exists() and len(ep.read_text().splitlines()) >= 3:  # header + 2 episodes
             break
