@@ -134,17 +134,18 @@ weights: setup
 	$(VENV)/bin/auvctl train hdao-dr --seeds $(subst $(space),$(comma),$(DR_SEEDS)) --resume
 	$(VENV)/bin/auvctl ship hdao-dr $(foreach s,$(DR_SEEDS),runs/train/hdao-dr-seed$(s))
 
-# Equal-budget tuning (docs/tuning.md): the same counted trials and the same CPU seconds of
-# training per trial for every tuned method, round-robin, on the tune-eval seeds; resumes
+# Equal-budget tuning (docs/tuning.md): the same counted trials for every tuned method, each
+# trial training half the method's own budget (ppo, hdao 5 M steps, capf-td3 250 k: about
+# the same CPU time each), round-robin, on the tune-eval seeds; resumes
 # from TUNE_STORAGE (a study interrupted anywhere continues; results/tuning/study.db is the
 # committed copy a fresh clone resumes from).  Then the ledger in results/tuning.
 TUNE_TRIALS  ?= 24
-TUNE_CPU     ?= 240
+TUNE_FRACTION ?= 0.5
 TUNE_STORAGE ?= runs/tune/study.db
 tune: setup
 	@test -f $(TUNE_STORAGE) || ! test -f results/tuning/study.db || \
 	  { mkdir -p $(dir $(TUNE_STORAGE)) && cp results/tuning/study.db $(TUNE_STORAGE); }
-	$(VENV)/bin/auvctl tune ppo,hdao,capf-td3 --trials $(TUNE_TRIALS) --cpu-budget $(TUNE_CPU) \
+	$(VENV)/bin/auvctl tune ppo,hdao,capf-td3 --trials $(TUNE_TRIALS) --fraction $(TUNE_FRACTION) \
 	  --storage $(TUNE_STORAGE)
 	$(MAKE) ledger
 ledger: setup

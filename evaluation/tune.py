@@ -7,9 +7,11 @@ and retried once with the same parameters.  A trial, top to bottom:
 1. sample the family's space (:mod:`auvctl.evaluation.search_space`) with a seeded TPE
    sampler (the first trial of every study is the method's current defaults);
 2. train with those settings on training seed ``TRIAL_SEED0 + trial number`` (never a
-   shipped seed), until ``--steps`` environment steps or ``--cpu-budget`` CPU seconds,
-   whichever comes first; every periodic evaluation (train-eval seeds) is reported to a
-   median pruner;
+   shipped seed) for ``--steps`` environment steps, or ``--fraction`` of the method's own
+   training budget (the same share for every method: about equal CPU time, since the
+   shipped budgets took about equal time), optionally cut at ``--cpu-budget`` CPU seconds
+   (which grow with the machine's load: such trials do not repeat); every periodic
+   evaluation (train-eval seeds) is reported to a median pruner;
 3. score the final policy on ``--episodes`` **tune-eval** episodes per scenario (their own
    seed range, :mod:`auvctl.evaluation.seed_ranges`): objective = success % - 0.001 x mean
    total rudder variation (deg) - 0.0001 x mean mission time (s) over successful episodes,
@@ -53,7 +55,8 @@ class TuneSettings:
 
     methods: tuple[str, ...]
     trials: int = 24  # per method, hand-tuned history included
-    steps: int | None = None  # per trial; None: the method's training budget
+    steps: int | None = None  # per trial; None: fraction x the method's training budget
+    fraction: float = 1.0  # of the method's training budget, when steps is None
     cpu_budget: float | None = None  # CPU seconds of training per trial
     episodes: int = 100  # tune-eval episodes per scenario
     seed: int = 0  # the samplers' seed
@@ -156,7 +159,9 @@ def _train(
     sets = to_settings(FAMILY[method] or method, params)
     seed = TRIAL_SEED0 + trial.number
     mod = trainer_module(method)
-    cfg = configure(mod.default_config(method), seed, tuple(SCENARIOS), s.steps, sets)
+    default = mod.default_config(method)
+    steps = s.steps or max(1, round(s.fraction * default.total_steps))
+    cfg = configure(default, seed, tuple(SCENARIOS), steps, sets)
     key = hashlib.sha256(json.dumps([cfg.as_dict(), s.cpu_budget], sort_keys=True).encode())
     out = Path(s.work) / method / f"trial-{key.hexdigest()[:12]}"
     trainer = mod.TRAINER(cfg, out, lambda m: None)
@@ -320,6 +325,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
     sp.add_argument("--steps", type=int, default=None, help="environment steps per trial "
                     "(default: the method's training budget)")  # fmt: skip
     sp.add_argument(
+        "--fraction",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="without --steps: train F x the method's own training budget (1)",
+    )
+    sp.add_argument(
         "--cpu-budget",
         type=float,
         default=None,
@@ -374,6 +386,8 @@ def _check(args: argparse.Namespace) -> tuple[str, ...]:
             raise UserError(f"{name} must be at least {lo}")
     if args.steps is not None and args.steps < 1:
         raise UserError("--steps must be at least 1")
+    if not 0 < args.fraction <= 10:
+        raise UserError("--fraction must be in (0, 10]")
     if args.cpu_budget is not None and not args.cpu_budget > 0:
         raise UserError("--cpu-budget must be a positive number of seconds")
     return methods
@@ -391,7 +405,8 @@ def run(args: argparse.Namespace) -> int:
         write_ledger(args.storage, Path(args.ledger))
         return 0
     s = TuneSettings(
-        methods=methods, trials=args.trials, steps=args.steps, cpu_budget=args.cpu_budget,
+        methods=methods, trials=args.trials, steps=args.steps, fraction=args.fraction,
+        cpu_budget=args.cpu_budget,
         episodes=args.episodes, seed=args.seed, storage=args.storage, work=args.work,
         history=not args.no_history,
     )  # fmt: skip

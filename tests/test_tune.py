@@ -62,6 +62,7 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
     for args, msg in ((["tune", "hdao-co"], "ablations take hdao's"),
                       (["tune", "ppo", "--trials", "0"], "--trials"),
                       (["tune", "ppo", "--cpu-budget", "nan"], "--cpu-budget"),
+                      (["tune", "ppo", "--fraction", "0"], "--fraction"),
                       (["tune"], "name the methods")):  # fmt: skip
         assert main([*args, "--storage", str(tmp_path / "s.db")]) == 2
         err = capsys.readouterr().err
