@@ -99,16 +99,19 @@ def best_settings(method: str, study: Any) -> dict[str, Any] | None:
 
 
 def importances(study: Any) -> dict[str, float]:
-    """Optuna's parameter importances (fANOVA) over the complete trials; empty when fewer
-    than two trials finished or every objective is the same."""
+    """Optuna's parameter importances (PED-ANOVA: numpy only, no scikit-learn) over the
+    complete trials; empty when too few trials finished to tell."""
     import optuna
     from optuna.trial import TrialState
 
     done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    if len(done) < 2 or len({t.value for t in done}) < 2:
+    if len(done) < 4 or len({t.value for t in done}) < 2:
         return {}
-    evaluator = optuna.importance.FanovaImportanceEvaluator(seed=0)
-    return optuna.importance.get_param_importances(study, evaluator=evaluator)
+    evaluator = optuna.importance.PedAnovaImportanceEvaluator()
+    try:
+        return optuna.importance.get_param_importances(study, evaluator=evaluator)
+    except (ValueError, RuntimeError, ZeroDivisionError):  # too few distinct trials
+        return {}
 
 
 def write_ledger(storage: str, out: Path) -> None:
