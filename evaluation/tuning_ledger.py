@@ -172,11 +172,14 @@ def plot_objective(rows: list[dict[str, Any]], path: Path) -> None:
             best = [max(y[: i + 1]) for i in range(len(y))]
             ax.plot(x, y, "o", ms=4, label="trial")
             ax.step(x, best, where="post", label="best so far")
+            ax.legend(loc="best", fontsize=8)
+        else:
+            ax.text(0.5, 0.5, "no complete trial yet", ha="center", va="center",
+                    transform=ax.transAxes)  # fmt: skip
         ax.set_title(m)
         ax.set_xlabel("trial")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("objective (success %, tie-breaks)")
-    axes[0][0].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
