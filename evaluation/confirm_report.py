@@ -165,12 +165,13 @@ def history_markdown(out: Path) -> str:
     runs = history(out)
     if not runs:
         return ""
-    ids = list(dict.fromkeys(k for r in runs for k in r["verdicts"]))
+    ids = list(dict.fromkeys(k for r in runs for k in r.get("verdicts", {})))
     md = ["", "Every run of the protocol (results/confirm/history.jsonl, append-only):", "",
           "| date | commit | seed | weights | " + " | ".join(ids) + " |",
           "|---|---|---|---|" + "---|" * len(ids)]  # fmt: skip
     for r in runs:
         md.append(f"| {r['date']} | `{r['commit'][:10]}` | {r['seed']} | "
                   f"`{r['weights_digest'][:10]}` | "
-                  + " | ".join(r["verdicts"].get(i, "-") for i in ids) + " |")  # fmt: skip
+                  + " | ".join(r.get("verdicts", {}).get(i, "-") for i in ids)
+                  + (f" aborted: {r['aborted']}" if r.get("aborted") else "") + " |")  # fmt: skip
     return "\n".join(md) + "\n"
