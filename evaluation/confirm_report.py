@@ -171,7 +171,7 @@ def history_markdown(out: Path) -> str:
           "|---|---|---|---|" + "---|" * len(ids)]  # fmt: skip
     for r in runs:
         md.append(f"| {r['date']} | `{r['commit'][:10]}` | {r['seed']} | "
-                  f"`{r['weights_digest'][:10]}` | "
+                  f"`{r.get('weights_digest', '?')[:10]}` | "
                   + " | ".join(r.get("verdicts", {}).get(i, "-") for i in ids)
                   + (f" aborted: {r['aborted']}" if r.get("aborted") else "") + " |")  # fmt: skip
     return "\n".join(md) + "\n"
