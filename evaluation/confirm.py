@@ -65,6 +65,11 @@ def _shipped(p: Protocol) -> list[str]:
     return list(p.seeded)
 
 
+def _played(out: Path) -> int:
+    """Sealed episodes already in ``out`` (rows of every episodes.csv), which a run resumes."""
+    return sum(max(0, sum(1 for _ in f.open()) - 1) for f in sorted(out.rglob("episodes.csv")))
+
+
 def run_episodes(
     p: Protocol, seed: int, out: Path, models: Path, workers: int, progress: bool,
     log: Callable[[str], None],
@@ -249,7 +254,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvctl.evaluation.confirm_report import append_history, write_outputs
+    from auvctl.evaluation.confirm_report import append_history, record_start, write_outputs
     from auvctl.evaluation.protocol import PROTOCOL_FILE, load_protocol, sealed_inputs
     from auvctl.training.models import models_dir
 
@@ -271,6 +276,8 @@ def run(args: argparse.Namespace) -> int:
     inputs = sealed_inputs(models, path)
     out = Path(args.out)
     t0 = time.time()
+    now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    record_start({**inputs, "out": out, "date": now, "episodes": p.episodes}, _played(out))
     run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)
     plan = plan_methods(p, models)
     names = [n for v in plan.values() for n in v] + _shipped(p)

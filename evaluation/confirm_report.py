@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -136,20 +137,34 @@ def write_outputs(
     (out / "verdicts.md").write_text(verdicts_markdown(p, comps, sec, meta) + history_markdown(out))
 
 
-def append_history(out: Path, p: Protocol, comps: list[Any], meta: dict[str, Any]) -> None:
-    """One line per run, appended (never rewritten): date, commit, digests, seed, verdicts;
-    called before :func:`write_outputs`, whose report shows the whole history."""
+def _history_line(meta: dict[str, Any], **extra: Any) -> None:
     from auvctl.provenance import git_commit
 
+    out = Path(meta["out"])
     line = {
         "date": meta["date"], "commit": git_commit(), "seed": meta["seed"],
         "code_fingerprint": meta["code_fingerprint"], "weights_digest": meta["weights_digest"],
-        "protocol_digest": meta["protocol_digest"], "episodes": meta["episodes"],
-        "verdicts": {h.id: word for h, word, _ in claim_rows(p, comps)},
+        "protocol_digest": meta["protocol_digest"], "episodes": meta["episodes"], **extra,
     }  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     with (out / "history.jsonl").open("a") as fh:
         fh.write(json.dumps(line, sort_keys=True) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def record_start(meta: dict[str, Any], done: int) -> None:
+    """Append a ``started`` line before any sealed episode runs, so that a run that is
+    killed (Ctrl-C, a closed shell, a script that ran ``make confirm`` unasked) still shows
+    in the history; ``done`` is how many sealed episodes earlier runs left to resume."""
+    _history_line(meta, started=True, resumed_episodes=done, verdicts={})
+
+
+def append_history(out: Path, p: Protocol, comps: list[Any], meta: dict[str, Any]) -> None:
+    """One line per finished run, appended (never rewritten): date, commit, digests, seed,
+    verdicts; called before :func:`write_outputs`, whose report shows the whole history."""
+    _history_line({**meta, "out": out},
+                  verdicts={h.id: word for h, word, _ in claim_rows(p, comps)})  # fmt: skip
 
 
 def history(out: Path) -> list[dict[str, Any]]:
@@ -158,6 +173,14 @@ def history(out: Path) -> list[dict[str, Any]]:
     if not path.exists():
         return []
     return [json.loads(ln) for ln in path.read_text().splitlines() if ln.strip()]
+
+
+def _note(r: dict[str, Any]) -> str:
+    if r.get("aborted"):
+        return f" aborted: {r['aborted']}"
+    if r.get("started"):
+        return f" started (resuming {r.get('resumed_episodes', 0)} sealed episodes)"
+    return ""
 
 
 def history_markdown(out: Path) -> str:
@@ -173,5 +196,5 @@ def history_markdown(out: Path) -> str:
         md.append(f"| {r['date']} | `{r['commit'][:10]}` | {r['seed']} | "
                   f"`{r.get('weights_digest', '?')[:10]}` | "
                   + " | ".join(r.get("verdicts", {}).get(i, "-") for i in ids)
-                  + (f" aborted: {r['aborted']}" if r.get("aborted") else "") + " |")  # fmt: skip
+                  + _note(r) + " |")  # fmt: skip
     return "\n".join(md) + "\n"

@@ -221,8 +221,10 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     md = (out / "verdicts.md").read_text()
     assert "| T1 |" in md and "Holm" in md and "Every run of the protocol" in md
     assert main(args) == 0  # a second look: resumes (nothing to run) and is recorded
-    hist = (out / "history.jsonl").read_text().splitlines()
-    assert len(hist) == 2 and json.loads(hist[1])["verdicts"].keys() == {"T1", "T2"}
+    hist = [json.loads(ln) for ln in (out / "history.jsonl").read_text().splitlines()]
+    assert [bool(h.get("started")) for h in hist] == [True, False, True, False]
+    assert hist[0]["resumed_episodes"] == 0 and hist[2]["resumed_episodes"] > 0
+    assert hist[3]["verdicts"].keys() == {"T1", "T2"}
 
 
 def test_confirm_refuses_a_bad_protocol_in_one_line(tmp_path, capsys):
@@ -236,3 +238,16 @@ def test_confirm_refuses_a_bad_protocol_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "T1: metric 'speed'" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_run_is_in_the_history_before_its_first_sealed_episode(tmp_path):
+    """A killed run (Ctrl-C, a closed shell) must still show: the start is written first."""
+    from auvctl.evaluation.confirm_report import history, history_markdown, record_start
+
+    meta = {"out": tmp_path, "date": "2026-01-01T00:00:00Z", "seed": 2**59 + 1,
+            "code_fingerprint": "c", "weights_digest": "w" * 64, "protocol_digest": "p",
+            "episodes": 3}  # fmt: skip
+    record_start(meta, 7)
+    (line,) = history(tmp_path)
+    assert line["started"] and line["resumed_episodes"] == 7 and line["verdicts"] == {}
+    assert "started (resuming 7 sealed episodes)" in history_markdown(tmp_path)
