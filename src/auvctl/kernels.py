@@ -21,6 +21,9 @@ import numpy as np
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     if os.environ.get("AUVCTL_NO_NUMBA"):
         raise ImportError
+    from auvctl.safeio import guard_numba_cache
+
+    guard_numba_cache()  # before numba loads any cached (pickled) kernel
     from numba import njit
 
     HAVE_NUMBA = True

@@ -5,15 +5,24 @@ simulator has no hand-written copy of the dynamics.  A small C driver loops over
 batch of vehicles and checks each result for numerical failure.
 
 Cache folder: ``$AUVCTL_CACHE_DIR`` or ``$XDG_CACHE_HOME/auvctl`` (default
-``~/.cache/auvctl``).  Nothing in it is loaded unverified:
+``~/.cache/auvctl``).  What loading from it rests on:
 
-* the folder must belong to the user (or root) and be writable by nobody else; otherwise
-  the libraries are built in a private temporary folder, and one line says so;
+* the folder is trusted only when you (or root) own it and nobody else can write to it,
+  at every level of its path (:func:`auvctl.safeio.untrusted_reason`); otherwise, or
+  where it holds a folder, link, FIFO or device in place of a lock, manifest or library,
+  the libraries are built in a private temporary folder (removed at exit), and one line
+  says so;
 * every library has a manifest (``NAME.so.json``: its SHA-256, the build key) written by
   the process that built it; a library whose bytes do not match its manifest, or that has
-  none, is rebuilt, and one line says so;
+  none, is rebuilt, and one line says so.  The checksum guards against accidents and torn
+  writes only: whoever can write to the folder can rewrite a manifest too, which is why
+  the folder must be yours alone;
 * a build failure is remembered in a marker that names its key and error; a marker that
-  is not such a record is ignored, and falling back because of one says so in one line.
+  is not such a record is ignored, and falling back because of one says so in one line
+  (the build that made an episode is recorded in ``run.json``, so results of two builds
+  never mix on resume);
+* manifests and markers are read only as regular files of at most 4 KiB, libraries of
+  at most 64 MiB.
 
 Builds hold an exclusive lock on the folder and are atomic (temporary names, then
 rename), so parallel worker processes share the cache.
@@ -39,6 +48,15 @@ from pathlib import Path
 import casadi as ca
 
 from auvctl.errors import UserError
+from auvctl.safeio import (
+    KIB,
+    MIB,
+    private_folder,
+    read_capped,
+    regular_or_absent,
+    trusted_subfolder,
+)
+from auvctl.safeio import cache_dir as cache_dir  # re-exported: both caches' folder
 from auvctl.sim import blockgen
 
 log = logging.getLogger(__name__)
@@ -120,59 +138,57 @@ CASADI_SYMBOL_EXPORT int auvctl_batch(
 """
 
 
-def cache_dir() -> Path:
-    """The folder where compiled libraries are cached."""
-    env = os.environ.get("AUVCTL_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "auvctl"
-
-
 _PRIVATE: Path | None = None  # this process's private build folder, when the cache is unsafe
+MANIFEST_CAP = 4 * KIB  # bytes: a manifest or failure marker is a short JSON record
+LIBRARY_CAP = 64 * MIB  # bytes: the simulator's libraries are well below 1 MiB
 
 
-def _untrusted_reason(d: Path) -> str | None:
-    """Why ``d`` may hold files of someone else's (None: it is safe to load from)."""
-    st = d.stat()
-    if st.st_uid not in (os.geteuid(), 0):
-        return f"owned by user {st.st_uid}, not by you"
-    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        return f"writable by others (mode {stat.S_IMODE(st.st_mode):o})"
-    return None
+class _UnsafeCache(OSError):
+    """Something in the cache folder is not what this module writes (a folder, link,
+    FIFO or device where a lock, manifest or library should be)."""
+
+
+def _go_private(d: Path, reason: str) -> Path:
+    """Switch this process to a private temporary build folder, with one line."""
+    global _PRIVATE
+    _PRIVATE = private_folder("auvctl-codegen-")
+    log.warning(
+        "auvctl: the code-generation cache %s is unsafe (%s); compiling into %s instead", d,
+        reason, _PRIVATE,
+    )  # fmt: skip
+    return _PRIVATE
 
 
 def build_dir() -> Path:
     """``cache_dir()/codegen``, created private (0700); a private temporary folder instead,
-    with one warning, where that folder (or the cache folder) is unsafe to load from."""
-    global _PRIVATE
+    with one warning, where any level of that folder's path is unsafe to load from
+    (:func:`auvctl.safeio.untrusted_reason`) or its lock is not a regular file."""
     if _PRIVATE is not None:
         return _PRIVATE
-    d = cache_dir() / "codegen"
-    try:
-        d.mkdir(parents=True, exist_ok=True, mode=0o700)
-        reason = _untrusted_reason(d) or _untrusted_reason(d.parent)
-    except OSError as exc:
-        reason = f"not usable ({exc.strerror or exc})"
-    if reason is None:
-        return d
-    _PRIVATE = Path(tempfile.mkdtemp(prefix="auvctl-codegen-"))
-    log.warning(
-        "auvctl: the code-generation cache %s is %s; compiling into %s instead", d, reason,
-        _PRIVATE,
-    )  # fmt: skip
-    return _PRIVATE
+    d, reason = trusted_subfolder("codegen")
+    if reason is None and not regular_or_absent(d / ".lock"):
+        reason = f"{d / '.lock'} is not a regular file"
+    return d if reason is None else _go_private(d, reason)
 
 
 @contextlib.contextmanager
 def _locked(folder: Path) -> Iterator[None]:
     """Hold the folder's build lock (one builder at a time; parallel workers wait)."""
-    with open(folder / ".lock", "a") as fh:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+    try:
+        fd = os.open(folder / ".lock", flags, 0o600)
+    except OSError as exc:
+        raise _UnsafeCache(f"its lock cannot be opened ({exc.strerror or exc})") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise _UnsafeCache(f"{folder / '.lock'} is not a regular file")
+        fcntl.flock(fd, fcntl.LOCK_EX)
         try:
             yield
         finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
 
 
 def _manifest(lib: Path) -> Path:
@@ -182,10 +198,12 @@ def _manifest(lib: Path) -> Path:
 def _verified(lib: Path, key: str) -> bool:
     """The cached library exists and matches the manifest its builder wrote; a mismatch
     or a missing manifest is said in one line (the caller rebuilds)."""
-    if not lib.exists():
+    if not os.path.lexists(lib):
         return False
+    if not regular_or_absent(lib) or not regular_or_absent(_manifest(lib)):
+        raise _UnsafeCache(f"{lib} or its manifest is not a regular file")
     try:
-        rec = json.loads(_manifest(lib).read_text())
+        rec = json.loads(read_capped(_manifest(lib), MANIFEST_CAP, follow=False))
     except (OSError, ValueError):
         rec = None
     if not isinstance(rec, dict):
@@ -198,13 +216,14 @@ def _verified(lib: Path, key: str) -> bool:
 
 
 def _file_sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """SHA-256 of a regular file of at most LIBRARY_CAP bytes (UnsafeFile otherwise)."""
+    return hashlib.sha256(read_capped(path, LIBRARY_CAP, follow=False)).hexdigest()
 
 
 def _failed_before(marker: Path, key: str) -> str | None:
     """The error recorded by an earlier failed build of ``key``, or None (no valid record)."""
     try:
-        rec = json.loads(marker.read_text())
+        rec = json.loads(read_capped(marker, MANIFEST_CAP, follow=False))
         return str(rec["error"]) if rec.get("key") == key else None
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
@@ -217,12 +236,19 @@ def cached_build(
     key = hashlib.sha256(
         "\n".join([src, cc, " ".join(flags), " ".join(libs), ca.__version__]).encode()
     ).hexdigest()[:20]
-    out = build_dir()
-    lib = out / f"{stem}_{key}.so"
-    with _locked(out):
-        if not _verified(lib, key):
-            _build(src, cc, flags, libs, lib, key)
-    return lib
+    for _ in range(2):  # the shared folder, then (if it holds odd files) a private one
+        out = build_dir()
+        lib = out / f"{stem}_{key}.so"
+        try:
+            with _locked(out):
+                if not _verified(lib, key):
+                    _build(src, cc, flags, libs, lib, key)
+            return lib
+        except _UnsafeCache as exc:
+            if _PRIVATE is not None:
+                raise CompileError(f"cannot build in {out}: {exc}") from None
+            _go_private(out, str(exc))
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def find_compiler() -> str | None:
@@ -415,19 +441,21 @@ def _build(
     fd, tmp_c = tempfile.mkstemp(suffix=".c", dir=lib.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(src)
-    tmp_so = tmp_c[:-2] + ".so"
+    tmp_so, tmp_m = tmp_c[:-2] + ".so", tmp_c[:-2] + ".so.json"
     try:
         proc = subprocess.run(
             [cc, *flags, "-o", tmp_so, tmp_c, *libs], capture_output=True, text=True
         )
         if proc.returncode != 0:
             raise CompileError(f"C compilation failed: {proc.stderr.strip()[:500]}")
-        tmp_m = tmp_so + ".json"
         Path(tmp_m).write_text(json.dumps({"key": key, "sha256": _file_sha256(Path(tmp_so))}))
-        os.replace(tmp_so, lib)
-        os.replace(tmp_m, _manifest(lib))
+        try:
+            os.replace(tmp_so, lib)
+            os.replace(tmp_m, _manifest(lib))
+        except IsADirectoryError as exc:  # a folder planted where the library goes
+            raise _UnsafeCache(f"{exc.filename} is a folder") from None
     finally:
-        for f in (tmp_c, tmp_so):
+        for f in (tmp_c, tmp_so, tmp_m):
             if os.path.exists(f):
                 os.remove(f)
 
@@ -494,7 +522,7 @@ def compile_library(fn: ca.Function, variant: str = "auto") -> tuple[Path, str]:
             return cached_build(src, cc, flags, libs, stem), cand
         except CompileError as exc:
             errors.append(f"{cand}: {exc}")
-            if variant == "auto":
+            if variant == "auto" and regular_or_absent(marker):
                 marker.write_text(json.dumps({"key": key, "error": str(exc)}))
     raise CompileError("; ".join(errors))
 
