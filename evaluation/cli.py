@@ -121,6 +121,10 @@ def run_compare_cli(args: argparse.Namespace) -> int:
 
     if args.strict and not args.expect:
         raise UserError("--strict needs --expect CSV (the file to reproduce)")
+    if args.expect:
+        from auvctl.evaluation.reproducibility import check_expected
+
+        check_expected(Path(args.expect))
     if args.current_origin is not None and not args.current:
         raise UserError("--current-origin needs --current FILE.nc (the file it places)")
     if args.ray_address and args.executor != "ray":
@@ -259,10 +263,26 @@ def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace
 
 def run_report_cli(args: argparse.Namespace) -> int:
     from auvctl.evaluation.report import write_report
+    from auvctl.safeio import MIB, read_text_capped
 
     folder = Path(args.folder)
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
+    from auvctl.evaluation.blocks import MARKERS, update_blocks
+
+    texts = {}
+    for f in args.readme:  # every file checked before anything is written
+        path = Path(f)
+        texts[path] = read_text_capped(path, 16 * MIB, f"--readme {path}")
+        try:
+            update_blocks(texts[path], dict.fromkeys(MARKERS, ""))
+        except ValueError as exc:
+            raise UserError(f"--readme {path}: {exc}") from None
+    if args.html:
+        try:
+            import plotly  # noqa: F401
+        except ImportError:
+            raise UserError("--html needs plotly: pip install 'auvctl[html]'") from None
     res = write_report(folder)
     print(f"report: regenerated tables and figures in {folder}")
     if args.html:
@@ -272,7 +292,7 @@ def run_report_cli(args: argparse.Namespace) -> int:
     if args.readme:
         import json
 
-        from auvctl.evaluation.blocks import bench_markdown, headline_markdown, update_blocks
+        from auvctl.evaluation.blocks import bench_markdown, headline_markdown
 
         meta = {}
         if (folder / "run.json").exists():
@@ -284,10 +304,9 @@ def run_report_cli(args: argparse.Namespace) -> int:
         bench = folder / "bench.json"
         if bench.exists():
             blocks["bench"] = bench_markdown(json.loads(bench.read_text()))
-        for f in args.readme:
-            path = Path(f)
+        for path, text in texts.items():
             try:
-                text, done = update_blocks(path.read_text(), blocks)
+                text, done = update_blocks(text, blocks)
                 path.write_text(text)
             except (OSError, ValueError) as exc:
                 raise UserError(f"--readme {path}: {exc}") from None

@@ -18,6 +18,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,18 +31,23 @@ from auvctl.evaluation.episodes import (
     EPISODE_COLUMNS,
     TIMING_COLUMNS,
     Appender,
+    check_against_run,
     read_rows,
+    read_run_json,
     write_rows,
     write_text_atomic,
 )
 from auvctl.evaluation.fingerprint import code_fingerprint
 from auvctl.evaluation.registry import MethodSpec, MethodUnavailable, available_methods, resolve
 from auvctl.evaluation.runner import EpisodeResult, EpisodeTask, run_episode
+from auvctl.evaluation.workers import run_pool, run_serial
 from auvctl.provenance import git_commit
+from auvctl.safeio import open_nofollow, refuse_links
 from auvctl.seeds import episode_seed
 from auvctl.world.scenarios import SCENARIOS, Scenario, get_scenario
 
 MAX_RUNS = 10_000  # episodes per scenario and method (the paper's tables use 100)
+MAX_WORKERS = 512  # worker processes (each holds its own environments and controllers)
 EXECUTORS = ("process", "ray")
 
 
@@ -157,22 +163,19 @@ def _executor(
 ) -> tuple[Callable[[list[EpisodeTask]], Iterable[EpisodeResult]], Callable[[], None]]:
     """(map-as-completed function, shutdown) for the chosen executor."""
     if workers == 1 and kind == "process":
-        return (lambda tasks: (run_episode(t) for t in tasks)), (lambda: None)
+        return run_serial, (lambda: None)
     if kind == "process":
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("forkserver" if sys.platform.startswith("linux") else "spawn")
-        pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
-        )
 
-        def run(tasks: list[EpisodeTask]) -> Iterable[EpisodeResult]:
-            futs = [pool.submit(run_episode, t) for t in tasks]
-            for f in as_completed(futs):
-                yield f.result()
+        def make_pool() -> ProcessPoolExecutor:
+            return ProcessPoolExecutor(
+                max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                initargs=(os.getpid(),),
+            )  # fmt: skip
 
-        return run, (lambda: pool.shutdown(wait=False, cancel_futures=True))
+        return (lambda tasks: run_pool(tasks, make_pool, workers)), (lambda: None)
     if kind == "ray":
         try:
             import ray
@@ -245,7 +248,7 @@ def _check_out(out: Path) -> None:
 def folder_lock(out: Path) -> Iterator[None]:
     """Hold ``out`` for this process alone: a second compare into the same folder is
     refused (one line naming the holder's PID) instead of interleaving its rows."""
-    fd = os.open(out / ".compare.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fd = open_nofollow(out / ".compare.lock", os.O_RDWR | os.O_CREAT)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -263,11 +266,25 @@ def folder_lock(out: Path) -> Iterator[None]:
 
 
 def run_compare(s: CompareSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run (or resume) a comparison into ``s.out``; returns a summary dict."""
+    """Run (or resume) a comparison into ``s.out``; returns a summary dict.  Refused
+    before anything is run, it leaves nothing behind (no folder, no lock)."""
     _check_settings(s)
-    _check_out(Path(s.out))
-    with folder_lock(Path(s.out)):
-        return _run_compare(s, log)
+    out = Path(s.out)
+    if s.resume and not (out / "run.json").exists():
+        raise UserError(f"--resume: {out} holds no comparison to resume")
+    new_folder, lock = not out.exists(), out / ".compare.lock"
+    new_lock = not os.path.lexists(lock)
+    _check_out(out)
+    try:
+        with folder_lock(out):
+            return _run_compare(s, log)
+    except UserError:
+        if new_lock and not (out / "run.json").exists():
+            with contextlib.suppress(OSError):
+                lock.unlink()
+                if new_folder:
+                    out.rmdir()
+        raise
 
 
 def _check_settings(s: CompareSettings) -> None:
@@ -277,6 +294,8 @@ def _check_settings(s: CompareSettings) -> None:
         raise UserError(f"--runs {s.runs} is more than {MAX_RUNS} episodes per scenario")
     if s.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
+    if s.workers > MAX_WORKERS:
+        raise UserError(f"--workers {s.workers} is more than {MAX_WORKERS}; use 0 (one per core)")
     if s.trajectory_runs < 0:
         raise UserError("--trajectories must be 0 or more")
     if s.executor not in EXECUTORS:
@@ -285,9 +304,71 @@ def _check_settings(s: CompareSettings) -> None:
         raise UserError("--out must name a folder for the results (not the current folder)")
 
 
+def _int(v: Any, where: Path) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise UserError(f"{where}: runs is {v!r}, not a count; it was not written by compare")
+    return v
+
+
+def _check_hashes(rows: list[dict[str, Any]], hashes: dict[str, dict[str, str]], out: Path) -> None:
+    """Rows of a method now run must carry this run's config_hash."""
+    for r in rows:
+        h = hashes.get(r["method"], {}).get(r["scenario"])
+        if h is not None and r["config_hash"] != h:
+            raise UserError(
+                f"{out} holds {r['method']} results made with other weights or options; "
+                "use another --out or delete it"
+            )
+
+
+def check_metric_definitions(name: str, scenarios: list[Scenario], overrides: dict) -> None:
+    """UserError where a method's environment settings would change how a metric of
+    episodes.csv is computed: peak_cti is the continuous CTI with the harness's CTI
+    parameters, so a policy may not set others (its observation would use them too)."""
+    if not overrides:
+        return
+    from auvctl.env.config import make_config
+
+    for sc in scenarios[:1]:
+        try:
+            mine, harness = make_config(sc, **overrides), make_config(sc)
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"{name}: its environment settings are not usable ({exc})") from None
+        if mine.risk_config.cti != harness.risk_config.cti:
+            raise UserError(
+                f"{name}: its policy sets env.risk_config.cti ({mine.risk_config.cti}), which "
+                "would change how peak_cti is scored; a policy may not change a metric's "
+                "definition (remove that key from its sidecar)"
+            )
+
+
+def _check_build(res: EpisodeResult, meta: dict[str, Any], meta_path: Path) -> None:
+    """Record the simulator build of the folder's first episode in run.json; refuse an
+    episode of another build (their rows differ in the last digits)."""
+    if not res.build:
+        return
+    have = meta.get("sim_build")
+    if have is None:
+        meta["sim_build"] = res.build
+        write_text_atomic(meta_path, json.dumps(meta, indent=1, sort_keys=True, default=str) + "\n")
+    elif have != res.build:
+        raise UserError(
+            f"{res.row['method']} {res.row['scenario']} run {res.row['run']} ran on the "
+            f"{res.build} simulator build, but {meta_path.parent}'s rows on the {have} build "
+            "(results of two builds never mix); use another --out, or set AUVCTL_CODEGEN"
+        )
+
+
+def _close(results: Iterable[EpisodeResult]) -> None:
+    close = getattr(results, "close", None)
+    if close is not None:
+        close()
+
+
 def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, Any]:
     workers = s.workers or (os.cpu_count() or 1)
     out = Path(s.out)
+    refuse_links(out)
     scen_objs = []
     for name in s.scenarios:
         sc = get_scenario(name)
@@ -307,7 +388,9 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
         try:
             ctrl = spec.make()
             weights[name] = getattr(ctrl, "weights_sha256", None)
+            overrides = dict(getattr(ctrl, "env_overrides", {}) or {})
             ctrl.close()
+            check_metric_definitions(name, scen_objs, overrides)
             specs.append(spec)
         except MethodUnavailable as exc:
             unavailable[name] = str(exc)
@@ -337,17 +420,25 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
     }
     meta_path = out / "run.json"
     ep_path, tm_path = out / "episodes.csv", out / "timing.csv"
-    if meta_path.exists():
-        old = json.loads(meta_path.read_text())
+    old = read_run_json(meta_path) if meta_path.exists() else None
+    if old is not None:
         if old.get("experiment_hash") != run_meta["experiment_hash"]:
             raise UserError(
                 f"{out} holds a comparison made with another configuration or code (seed, "
                 "scenario parameters or auvctl's sources differ); use another --out or delete it"
             )
-    elif s.resume:
-        raise UserError(f"--resume: {out} holds no comparison to resume")
-    runs_before = int(json.loads(meta_path.read_text()).get("runs", 0)) if meta_path.exists() else 0
+    runs_before = _int(old.get("runs", 0), meta_path) if old is not None else 0
     existing = read_rows(ep_path, EPISODE_COLUMNS, max(runs_before, s.runs), warn=log)
+    if old is not None:
+        check_against_run(existing, old, str(ep_path))
+    hashes = {
+        spec.name: {
+            sc.name: _hash(episode_config(spec, sc, s.seed, weights.get(spec.name)))
+            for sc in scen_objs
+        }
+        for spec in specs
+    }
+    _check_hashes(existing, hashes, out)
     existing_t = read_rows(tm_path, TIMING_COLUMNS)
     done_keys = {(r["method"], r["scenario"], int(r["run"])) for r in existing}
     write_rows(ep_path, EPISODE_COLUMNS, existing)  # drop a torn last line, if any
@@ -366,24 +457,21 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
             "runs": s.runs,
         }
     )
-    if meta_path.exists():
-        old = json.loads(meta_path.read_text())
+    meta["config_hashes"] = hashes
+    if old is not None:
         meta["methods"] = list(dict.fromkeys([*old.get("methods", []), *meta["methods"]]))
-        meta["runs"] = max(int(old.get("runs", 0)), s.runs)
+        meta["runs"] = max(runs_before, s.runs)
+        for m, by_sc in (old.get("config_hashes") or {}).items():
+            if isinstance(by_sc, dict):
+                meta["config_hashes"][m] = {**by_sc, **hashes.get(m, {})}
+        if old.get("sim_build"):
+            meta["sim_build"] = old["sim_build"]
     write_text_atomic(meta_path, json.dumps(meta, indent=1, sort_keys=True, default=str) + "\n")
 
     tasks = []
     for sc in scen_objs:
         for spec in specs:
-            h = _hash(episode_config(spec, sc, s.seed, weights.get(spec.name)))
-            if any(
-                r["method"] == spec.name and r["scenario"] == sc.name and r["config_hash"] != h
-                for r in existing
-            ):
-                raise UserError(
-                    f"{out} holds {spec.name} results made with other weights or options; "
-                    "use another --out or delete it"
-                )
+            h = hashes[spec.name][sc.name]
             for i in range(s.runs):
                 if (spec.name, sc.name, i) in done_keys:
                     continue
@@ -404,8 +492,10 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
     run, shutdown = _executor(s.executor, workers, s.ray_address)
     t0 = time.time()
     n_done = 0
+    results = run(tasks)
     try:
-        for res in run(tasks):
+        for res in results:
+            _check_build(res, meta, meta_path)
             if res.trajectory is not None:
                 d = out / "trajectories" / res.row["method"] / res.row["scenario"]
                 d.mkdir(parents=True, exist_ok=True)
@@ -418,6 +508,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
             prog.advance()
     except KeyboardInterrupt:
         prog.close()
+        _close(results)
         shutdown()
         ep_app.close()
         tm_app.close()
@@ -428,6 +519,7 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
         raise
     finally:
         prog.close()
+        _close(results)
         ep_app.close()
         tm_app.close()
     shutdown()

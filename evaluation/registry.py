@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from auvctl.control.base import Controller, MethodUnavailable
+from auvctl.evaluation.episodes import METHOD_NAME, METHOD_NAME_TEXT
 
 __all__ = [
     "BUILTIN",
@@ -104,9 +105,22 @@ def available_methods() -> dict[str, str]:
         if name in SHIELDED:
             methods[name + SHIELD_SUFFIX] = _SHIELD_TARGET
     for name, target in _entry_points().items():
-        if split_seed(name)[1] is None and not name.endswith(SHIELD_SUFFIX):
+        if not METHOD_NAME.fullmatch(name):
+            _warn_once(f"auvctl: plug-in method {name!r} ignored: a name has {METHOD_NAME_TEXT}")
+        elif split_seed(name)[1] is None and not name.endswith(SHIELD_SUFFIX):
             methods.setdefault(name, target)
     return methods
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(line: str) -> None:
+    if line not in _WARNED:
+        _WARNED.add(line)
+        import sys
+
+        print(line, file=sys.stderr)
 
 
 def _seeded() -> tuple[str, ...]:
@@ -171,6 +185,8 @@ def resolve(name: str, options: dict[str, Any] | None = None) -> MethodSpec:
     """The spec of method ``name`` (ValueError for an unknown name).  ``METHOD-seedS`` is
     a learned method with the policy of its training seed S; ``METHOD+shield`` is METHOD
     under the safety layer."""
+    if not isinstance(name, str) or len(name) > 100 or not METHOD_NAME.fullmatch(name):
+        raise ValueError(f"method name {name!r} is not allowed; use {METHOD_NAME_TEXT}")
     if name.endswith(SHIELD_SUFFIX) and len(name) > len(SHIELD_SUFFIX):
         primary = name[: -len(SHIELD_SUFFIX)]
         if primary.endswith(SHIELD_SUFFIX):

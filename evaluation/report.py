@@ -23,7 +23,12 @@ import numpy as np
 
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
-from auvctl.evaluation.episodes import EPISODE_COLUMNS, read_rows
+from auvctl.evaluation.episodes import (
+    EPISODE_COLUMNS,
+    check_against_run,
+    read_rows,
+    read_run_json,
+)
 from auvctl.evaluation.heldout import heldout_folders, heldout_markdown
 from auvctl.evaluation.reproduction import reproduction_markdown
 from auvctl.evaluation.stats import (
@@ -34,6 +39,7 @@ from auvctl.evaluation.stats import (
     wilson_interval,
 )
 from auvctl.figures import save_figure
+from auvctl.safeio import refuse_links
 
 CONT = ("time_s", "min_dis_m", "rud_tv_deg", "stern_tv_deg", "path_m", "energy_j", "peak_cti")
 SUMMARY_COLUMNS = (
@@ -92,14 +98,18 @@ def load_episodes(folder: Path) -> list[dict[str, Any]]:
     path = Path(folder) / "episodes.csv"
     if not path.exists():
         raise UserError(f"{path} does not exist; run `auvctl compare --out {folder}` first")
-    runs = None
-    meta = Path(folder) / "run.json"
-    if meta.exists():
+    runs, meta = None, None
+    meta_path = Path(folder) / "run.json"
+    if meta_path.exists():
+        meta = read_run_json(meta_path)
         try:
-            runs = int(json.loads(meta.read_text()).get("runs")) or None
+            runs = int(meta.get("runs")) or None
         except (ValueError, TypeError):
-            raise UserError(f"{meta} is not a run description written by compare") from None
-    return load_episode_file(path, runs)
+            raise UserError(f"{meta_path} is not a run description written by compare") from None
+    rows = load_episode_file(path, runs)
+    if meta is not None:
+        check_against_run(rows, meta, str(path))
+    return rows
 
 
 def load_episode_file(path: Path, runs: int | None = None) -> list[dict[str, Any]]:
@@ -454,6 +464,7 @@ def _paper_cell(c: paper.Cell | None) -> str:
 def write_report(folder: Path) -> dict[str, Any]:
     """Regenerate every table and figure in ``folder`` from its episodes.csv."""
     folder = Path(folder)
+    refuse_links(folder)
     rows = load_episodes(folder)
     if not rows:
         raise UserError(f"{folder}/episodes.csv has no episodes")
@@ -471,7 +482,7 @@ def write_report(folder: Path) -> dict[str, Any]:
     has_traj = _trajectories(folder, summary)
     meta = {}
     if (folder / "run.json").exists():
-        meta = json.loads((folder / "run.json").read_text())
+        meta = read_run_json(folder / "run.json")
     by = {(r["method"], r["scenario"]): r for r in summary}
     scen = list(dict.fromkeys(r["scenario"] for r in summary))
     md = ["# auvctl comparison report", ""]

@@ -12,6 +12,7 @@ SIMD dispatch and the libraries that can change the last bits (docs/evaluation.m
 from __future__ import annotations
 
 import csv
+import io
 import math
 import platform
 from dataclasses import dataclass
@@ -85,6 +86,24 @@ def _tables(path: Path) -> str:
         m for m in methods if m not in paper.LABELS
     ]
     return latex_table(summary, order, "", "")
+
+
+def check_expected(path: Path) -> None:
+    """UserError unless ``path`` is an episodes.csv written by compare (a regular file
+    with compare's columns): ``--expect`` is checked before anything runs."""
+    from auvctl.errors import UserError
+    from auvctl.evaluation.episodes import EPISODE_COLUMNS, EPISODES_CAP
+    from auvctl.safeio import read_text_capped
+
+    if not Path(path).exists():
+        raise UserError(f"--expect {path}: no such file (give an episodes.csv to reproduce)")
+    text = read_text_capped(Path(path), EPISODES_CAP, f"--expect {path}")
+    head = next(csv.reader(io.StringIO(text.split("\n", 1)[0])), [])
+    if tuple(head) != EPISODE_COLUMNS:
+        raise UserError(
+            f"--expect {path} is not an episodes.csv written by this auvctl (its columns "
+            "differ); give a compare folder's episodes.csv"
+        )
 
 
 def compare_episode_files(got: Path, expected: Path) -> Reproduction:

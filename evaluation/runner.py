@@ -45,6 +45,7 @@ class EpisodeResult:
     row: dict[str, Any]
     timing: dict[str, Any]
     trajectory: dict[str, np.ndarray] | None = field(default=None)
+    build: str = ""  # the simulator build that played it (``Simulator.build``)
 
 
 _CACHE: dict[str, tuple[AUVAvoidEnv, Controller, Recorder]] = {}
@@ -145,4 +146,4 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
             "goal": env.core.goal[0].astype(np.float32),
             "start": env.core.start[0].astype(np.float32),
         }
-    return EpisodeResult(row=row, timing=timing, trajectory=traj)
+    return EpisodeResult(row=row, timing=timing, trajectory=traj, build=env.core.sim.build)

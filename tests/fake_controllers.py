@@ -45,3 +45,19 @@ def make_raising():
 
 def make_nans():
     return NaNs()
+
+
+class Sleepy(Controller):
+    """Hangs in its first decision (a solver that never returns)."""
+
+    name = "sleepy"
+
+    def act(self, obs, info):
+        import time
+
+        time.sleep(3600.0)
+        return np.zeros(3)
+
+
+def make_sleepy():
+    return Sleepy()

@@ -211,3 +211,26 @@ def guard_numba_cache() -> Path:
         config.reload_config()
     _NUMBA_GUARDED = True
     return d
+
+
+def refuse_links(folder: Path, depth: int = 3) -> None:
+    """UserError naming the first symbolic link inside ``folder`` (down to ``depth``
+    levels): outputs are never written through a link planted in a results folder."""
+    folder = Path(folder)
+    if folder.is_symlink():
+        return  # the folder itself may be a link (a user's choice); its entries may not
+    todo = [(folder, 0)]
+    while todo:
+        d, level = todo.pop()
+        try:
+            entries = list(os.scandir(d))
+        except OSError:
+            continue
+        for e in entries:
+            if e.is_symlink():
+                raise UserError(
+                    f"{e.path} is a symbolic link; auvctl writes no output through links "
+                    "(remove it, or use another folder)"
+                )
+            if level < depth and e.is_dir(follow_symlinks=False):
+                todo.append((Path(e.path), level + 1))

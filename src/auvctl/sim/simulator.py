@@ -243,6 +243,14 @@ class Simulator:
         return self.stepper.backend
 
     @property
+    def build(self) -> str:
+        """Which build steps the vehicles: ``"simd"`` or ``"scalar"`` (compiled C) or
+        ``"casadi"`` (the interpreter); results of two builds differ in the last digits."""
+        if self.stepper.backend == "c":
+            return str(self.stepper.codegen_variant)
+        return "casadi"
+
+    @property
     def x(self) -> np.ndarray:
         return self._x[self._cur]
 

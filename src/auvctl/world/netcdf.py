@@ -174,6 +174,76 @@ def _max_load_bytes() -> int:
         raise CurrentFileError(f"AUVCTL_MAX_CURRENT_MB={text!r} is not a number (MB)") from None
 
 
+MAX_AXIS_POINTS = 1_000_000  # points along one axis (a global 1/12 deg grid has 4320)
+_LAT_UNITS = ("degrees_north", "degree_north", "degree_n", "degrees_n", "degreen", "degreesn")
+_LON_UNITS = ("degrees_east", "degree_east", "degree_e", "degrees_e", "degreee", "degreese")
+
+
+def _check_file(path: Path) -> None:
+    """A regular file whose every declared dimension is at most MAX_AXIS_POINTS long,
+    read from its header before any coordinate is (xarray loads index coordinates
+    whole when it opens a file)."""
+    import stat
+
+    try:
+        st = os.stat(path)
+    except OSError:
+        raise CurrentFileError(f"current file {path} does not exist") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise CurrentFileError(f"current file {path} is not a regular file")
+    try:
+        import netCDF4
+
+        with netCDF4.Dataset(path) as nc:
+            dims = {str(k): len(v) for k, v in nc.dimensions.items()}
+    except Exception:  # not a format netCDF4 reads: xarray says why below
+        return
+    big = {k: n for k, n in dims.items() if n > MAX_AXIS_POINTS}
+    if big:
+        name, n = next(iter(big.items()))
+        raise CurrentFileError(
+            f"{path.name}: dimension {name!r} declares {n:,} points, more than the "
+            f"{MAX_AXIS_POINTS:,} an axis may have; crop the file (e.g. with ncks or cdo)"
+        )
+
+
+def _check_geographic(ds, dim: str, values: np.ndarray, kind: str, where: str) -> None:  # type: ignore[no-untyped-def]
+    """Refuse an axis that is not latitude or longitude in degrees: values outside
+    [-90, 90] (latitude) or [-360, 360] (longitude), units other than CF's degrees, or an
+    ``x``/``y`` axis without degree units (a projected grid in metres)."""
+    units = str(ds[dim].attrs.get("units", "")).strip()
+    ok = _LAT_UNITS if kind == "latitude" else _LON_UNITS
+    projected = dim in ("x", "y") and units.lower() not in ok
+    if (units and units.lower() not in (*ok, "degrees", "degree")) or projected:
+        raise CurrentFileError(
+            f"{where}: the {kind} axis {dim!r} has units {units or '(none)'!r}, not "
+            f"{ok[0]} (a projected grid in metres?); convert it to latitude/longitude degrees"
+        )
+    top = 90.0 if kind == "latitude" else 360.0
+    if values.size and (values.min() < -top or values.max() > top):
+        raise CurrentFileError(
+            f"{where}: {kind} values {values.min():g}..{values.max():g} lie outside "
+            f"[-{top:g}, {top:g}] deg; the axis is not in degrees"
+        )
+
+
+def _seconds(tv: np.ndarray, where: str) -> np.ndarray:
+    """Time values as seconds since the earliest: datetime64, cftime dates (any CF
+    calendar, 360_day included) or plain numbers."""
+    if np.issubdtype(tv.dtype, np.datetime64):
+        return ((tv - tv.min()) / np.timedelta64(1, "s")).astype(float)
+    if tv.dtype == object:
+        try:
+            t0 = min(tv)
+            return np.array([(t - t0).total_seconds() for t in tv], dtype=float)
+        except (TypeError, AttributeError, ValueError):
+            raise CurrentFileError(
+                f"{where}: the time axis holds values that are not dates"
+            ) from None
+    time = np.asarray(tv, dtype=float)
+    return time - time.min() if time.size else time
+
+
 def load_current_grid(
     path: str | Path,
     *,
@@ -197,8 +267,7 @@ def load_current_grid(
             f"time policy {time_policy!r} unknown; use {', '.join(TIME_POLICIES)}"
         )
     path = Path(path)
-    if not path.is_file():
-        raise CurrentFileError(f"current file {path} does not exist")
+    _check_file(path)
     try:
         ds = xr.open_dataset(path, decode_times=True)
     except Exception as exc:  # xarray raises many types for unreadable files
@@ -222,16 +291,16 @@ def _read_grid(ds, path, lat_range, lon_range, time_policy, min_abs_lat):  # typ
     extra = [d for d in u.dims if d not in dims]
     if extra:
         raise CurrentFileError(f"variable {un!r} has unexpected dimensions {extra}")
-    lat = np.asarray(ds[lat_d].values, dtype=float)
-    lon = np.asarray(ds[lon_d].values, dtype=float)
+    try:
+        lat = np.asarray(ds[lat_d].values, dtype=float)
+        lon = np.asarray(ds[lon_d].values, dtype=float)
+    except (TypeError, ValueError):
+        raise CurrentFileError(f"{where}: the latitude or longitude axis is not numeric") from None
+    _check_geographic(ds, lat_d, lat[np.isfinite(lat)], "latitude", where)
+    _check_geographic(ds, lon_d, lon[np.isfinite(lon)], "longitude", where)
     depth = np.abs(np.asarray(ds[dep_d].values, dtype=float)) if dep_d else np.zeros(1)
     if tim_d is not None:
-        tv = ds[tim_d].values
-        if np.issubdtype(tv.dtype, np.datetime64):
-            time = ((tv - tv.min()) / np.timedelta64(1, "s")).astype(float)
-        else:
-            time = np.asarray(tv, dtype=float)
-            time = time - time.min() if time.size else time
+        time = _seconds(ds[tim_d].values, where)
     else:
         time = np.zeros(1)
     if lon_range is not None and lon.size and lon.max() > 180.0 and min(lon_range) < 0:
