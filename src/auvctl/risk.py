@@ -12,6 +12,7 @@ Positions are NED (m), angles rad, velocities m/s, times s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -163,6 +164,14 @@ class RiskConfig:
     tcpa_horizon: float = 20.0  # s: only approaches within this time count
     tcpa_scale: float = 5.0  # s: TCPA risk exp(-tcpa / tcpa_scale)
     distance_range: float = 10.0  # m: basic distance risk 1 at contact, 0 beyond
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.cti, CTIParams):
+            raise ValueError(f"risk_config.cti is {self.cti!r}, not CTI parameters")
+        for name in ("dcpa_range", "tcpa_horizon", "tcpa_scale", "distance_range"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < math.inf:
+                raise ValueError(f"risk_config.{name} is {v!r}; it must be a positive number")
 
 
 def _cti_term(q: RiskInputs, c: RiskConfig) -> np.ndarray:

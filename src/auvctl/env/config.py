@@ -45,6 +45,19 @@ class RewardConfig:
     # with the surface clearance to a real obstacle below this, else 0; not in the reward
     cost_margin: float = 1.0  # m
 
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _finite(getattr(self, f.name), f"reward.{f.name}")
+
+
+def _finite(v: Any, name: str) -> None:
+    """ValueError unless ``v`` is a finite real number (not a bool)."""
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{name} is {v!r}; it must be a finite number")
+
+
+MAX_K_NEAREST = 64  # obstacle slots an observation may have
+
 
 @dataclass(frozen=True)
 class ObservationConfig:
@@ -53,6 +66,16 @@ class ObservationConfig:
     k_nearest: int = 5  # obstacle slots in the observation
     risk_in_obs: bool = True  # False: the risk slot is zero (HDAO-CO)
     clip: float = 10.0
+
+    def __post_init__(self) -> None:
+        k = self.k_nearest
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_K_NEAREST:
+            raise ValueError(f"observation.k_nearest is {k!r}; it must be 1..{MAX_K_NEAREST}")
+        if not isinstance(self.risk_in_obs, bool):
+            raise ValueError(f"observation.risk_in_obs is {self.risk_in_obs!r}, not true/false")
+        _finite(self.clip, "observation.clip")
+        if self.clip <= 0:
+            raise ValueError(f"observation.clip is {self.clip!r}; it must be positive")
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,13 @@ from typing import Any
 import numpy as np
 
 from auvctl.provenance import git_commit
+from auvctl.safeio import MIB, UnsafeFile, read_capped
 
 FORMAT = "auvctl-checkpoint/1"
+
+
+SIDECAR_CAP = 4 * MIB  # bytes: a sidecar is settings and counters (a policy's: ~2 KiB)
+TENSORS_CAP = 2048 * MIB  # bytes: a training checkpoint with its replay buffer
 
 
 class CheckpointError(ValueError):
@@ -108,23 +113,31 @@ def save_checkpoint(base: str | Path, tensors: dict[str, Any], meta: dict[str, A
 def load_checkpoint(base: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """(tensors, sidecar) of a checkpoint; raises :class:`CheckpointError` with the reason."""
     from safetensors import SafetensorError
-    from safetensors.numpy import load_file
+    from safetensors.numpy import load
 
     st_path, js_path = _paths(base)
-    if not js_path.is_file() or not st_path.is_file():
+    if not js_path.exists() or not st_path.exists():
         raise CheckpointError(
             f"checkpoint {Path(base)} is incomplete: need {js_path.name} and {st_path.name}"
         )
     try:
-        sidecar = json.loads(js_path.read_text())
+        sidecar = json.loads(read_capped(js_path, SIDECAR_CAP).decode("utf-8"))
+    except UnsafeFile as exc:
+        raise CheckpointError(str(exc)) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CheckpointError(f"{js_path} is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise CheckpointError(f"{js_path} nests too deeply to be a checkpoint sidecar") from None
     if not isinstance(sidecar, dict) or sidecar.get("format") != FORMAT:
         raise CheckpointError(
             f"{js_path} is not an auvctl checkpoint (format "
             f"{sidecar.get('format') if isinstance(sidecar, dict) else None!r})"
         )
-    digest = _sha256(st_path)
+    try:
+        data = read_capped(st_path, TENSORS_CAP)
+    except UnsafeFile as exc:
+        raise CheckpointError(str(exc)) from None
+    digest = hashlib.sha256(data).hexdigest()  # the bytes loaded are the bytes checked
     if digest != sidecar.get("tensors_sha256"):
         raise CheckpointError(
             f"{st_path} does not match its sidecar (SHA-256 {digest[:12]}... "
@@ -132,7 +145,7 @@ def load_checkpoint(base: str | Path) -> tuple[dict[str, np.ndarray], dict[str, 
             "the file was modified or corrupted"
         )
     try:
-        tensors = load_file(str(st_path))
+        tensors = load(data)
     except (SafetensorError, OSError, ValueError) as exc:
         raise CheckpointError(f"{st_path} cannot be read as safetensors ({exc})") from None
     return tensors, sidecar
