@@ -7,9 +7,13 @@ seed and runs, the same scenarios to the last parameter (condition included) and
 code fingerprint (the same sources an episode runs through, so the same plant, worlds and
 controllers: :mod:`.fingerprint`); otherwise it is
 refused with one line naming what differs. Rows are verified as ``auvctl report``
-verifies them. Methods are ranked by Avoid % pooled over the scenarios (Wilson 95 %), then
-by mission time; each submitted method is tested against every base method on the
-paired episodes (exact McNemar).
+verifies them, against its run.json.  ``row_sha256`` is a checksum anyone can recompute,
+not a seal, so each submitted method is verified by replay: a random sample of its
+episodes (5 %, at least 10) is re-simulated here and must agree (outcome exactly, metrics
+to 1e-6 relative), or the submission is refused; a method that cannot be built here as it
+was run is ranked "unverified".  Methods are ranked by Avoid % pooled over the scenarios
+(Wilson 95 %), then by mission time; each submitted method is tested against every base
+method on the paired episodes (exact McNemar).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import csv
 import json
 import math
+import random
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,13 +31,18 @@ import numpy as np
 
 from auvctl.errors import UserError
 from auvctl.evaluation import paper
+from auvctl.evaluation.episodes import read_run_json
+from auvctl.safeio import refuse_links
 
+#: replayed share of a submission's episodes per method (at least REPLAY_MIN of them)
+REPLAY_SHARE, REPLAY_MIN = 0.05, 10
+REPLAY_RTOL = 1e-6  # relative: metrics of two simulator builds differ in the last digits
 #: what two compare folders must share to be ranked together (run.json keys); a run of
 #: fewer runs per scenario is ranked on the same prefix of the base (runs 0..N-1 are the
 #: same episodes)
 MUST_MATCH = ("base_seed", "scenarios", "code_fingerprint", "condition")
 COLUMNS = ("rank", "method", "source", "episodes", "avoid_pct", "avoid_lo", "avoid_hi",
-           "time_s_mean", "rud_tv_deg_mean", "min_dis_m_mean")  # fmt: skip
+           "time_s_mean", "rud_tv_deg_mean", "min_dis_m_mean", "verified")  # fmt: skip
 ALPHA = 0.05
 
 
@@ -40,10 +50,80 @@ def _meta(folder: Path) -> dict[str, Any]:
     path = folder / "run.json"
     if not path.exists():
         raise UserError(f"{folder} is not a compare folder (no run.json); see docs/evaluation.md")
+    return read_run_json(path)
+
+
+def replay_check(run: Path, rows: list[dict[str, Any]], rng: random.Random) -> dict[str, str]:
+    """Method -> how its rows were verified: a random sample (REPLAY_SHARE, at least
+    REPLAY_MIN) re-simulated here and compared ("replayed K of N"), or "unverified: WHY"
+    where the method cannot be built here as it was run.  A mismatch is a UserError."""
+    meta = _meta(run)
+    by_method: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_method.setdefault(r["method"], []).append(r)
+    return {m: _replay_method(run, m, mrows, meta, rng) for m, mrows in by_method.items()}
+
+
+def _buildable(m: str, meta: dict[str, Any]) -> tuple[Any, str | None] | str:
+    """(spec, weights SHA-256) of method ``m`` as run, or why it cannot be built here."""
+    from auvctl.evaluation.registry import MethodUnavailable, resolve
+
     try:
-        return json.loads(path.read_text())
-    except ValueError:
-        raise UserError(f"{path} is not a run description written by compare") from None
+        spec = resolve(m, (meta.get("method_options") or {}).get(m))
+        ctrl = spec.make()
+    except (ValueError, TypeError, MethodUnavailable) as exc:
+        return f"cannot be built here ({str(exc)[:80]})"
+    weights = getattr(ctrl, "weights_sha256", None)
+    ctrl.close()
+    return spec, weights
+
+
+def _replay_method(run: Path, m: str, rows: list[dict[str, Any]], meta: dict[str, Any],
+                   rng: random.Random) -> str:  # fmt: skip
+    from auvctl.evaluation.compare import _hash, episode_config
+    from auvctl.evaluation.runner import EpisodeTask, run_episode
+    from auvctl.evaluation.show import _scenario
+
+    built = _buildable(m, meta)
+    if isinstance(built, str):
+        return f"unverified: {built}"
+    spec, weights = built
+    scen = {}
+    for name in sorted({r["scenario"] for r in rows}):
+        sc = _scenario(meta, name)
+        if json.loads(json.dumps(sc.as_dict(), default=str)) != meta["scenarios"].get(name):
+            return f"unverified: scenario {name} cannot be rebuilt here"
+        scen[name] = sc
+    want = {n: _hash(episode_config(spec, sc, int(meta["base_seed"]), weights))
+            for n, sc in scen.items()}  # fmt: skip
+    if any(r["config_hash"] != want[r["scenario"]] for r in rows):
+        return f"unverified: run with other options or weights than {m} here"
+    k = min(len(rows), max(REPLAY_MIN, math.ceil(REPLAY_SHARE * len(rows))))
+    for r in rng.sample(rows, k):
+        task = EpisodeTask(spec, scen[r["scenario"]], int(r["run"]), int(r["seed"]))
+        bad = _differs(run_episode(task).row, r)
+        if bad:
+            raise UserError(
+                f"{run}: {m} {r['scenario']} run {r['run']} does not replay: {bad}; the "
+                "submission is refused (its rows are not what its method does)"
+            )
+    return f"replayed {k} of {len(rows)}"
+
+
+def _differs(got: dict[str, Any], row: dict[str, Any]) -> str | None:
+    """What differs between a replayed row and a submitted one (None: they agree, floats
+    to REPLAY_RTOL)."""
+    from auvctl.evaluation.metrics import METRIC_COLUMNS
+
+    if got["outcome"] != row["outcome"]:
+        return f"outcome {row['outcome']} in the row, {got['outcome']} replayed"
+    for c in METRIC_COLUMNS:
+        a, b = float(got[c]), float(row[c])
+        if not (
+            a == b or (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=REPLAY_RTOL)
+        ):
+            return f"{c} {b!r} in the row, {a!r} replayed"
+    return None
 
 
 def check_same_episodes(base: Path, run: Path) -> int:
@@ -96,13 +176,18 @@ def _row(method: str, source: str, rows: list[dict[str, Any]]) -> dict[str, Any]
     }  # fmt: skip
 
 
-def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
+def leaderboard(
+    base: Path, runs: list[Path], rng: random.Random | None = None
+) -> tuple[list[dict], list[dict]]:
     """(ranked rows, paired tests of every submitted method against every base method),
-    on runs 0..N-1 of every scenario, N the fewest runs of any submission."""
+    on runs 0..N-1 of every scenario, N the fewest runs of any submission; each submission
+    is verified by replay first (:func:`replay_check`)."""
     # here, not at the top: `auvctl leaderboard --help` imports neither (scipy)
     from auvctl.evaluation.report import load_episodes
     from auvctl.evaluation.stats import mcnemar_exact
 
+    rng = rng or random.SystemRandom()
+    verified: dict[str, str] = {}
     seen = {base.resolve()}
     for run in runs:
         if run.resolve() in seen:
@@ -115,7 +200,9 @@ def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
             by_method.setdefault(r["method"], (str(base), []))[1].append(r)
     mine: list[str] = []
     for run in runs:
-        for r in (r for r in load_episodes(run) if r["run"] < n):
+        sub = load_episodes(run)
+        verified.update(replay_check(run, sub, rng))
+        for r in (r for r in sub if r["run"] < n):
             m = r["method"]
             if m in by_method and by_method[m][0] != str(run):
                 raise UserError(
@@ -126,6 +213,8 @@ def leaderboard(base: Path, runs: list[Path]) -> tuple[list[dict], list[dict]]:
                 mine.append(m)
             by_method.setdefault(m, (str(run), []))[1].append(r)
     table = [_row(m, src, rows) for m, (src, rows) in by_method.items()]
+    for t in table:
+        t["verified"] = verified.get(t["method"], "base")
     table.sort(key=lambda t: (-t["avoid_pct"], t["time_s_mean"] if math.isfinite(
         t["time_s_mean"]) else math.inf))  # fmt: skip
     for i, t in enumerate(table, 1):
@@ -153,6 +242,7 @@ def write(
     """leaderboard.csv and leaderboard.md in ``out`` (``n_runs``: the runs per scenario
     ranked, when fewer than the base's)."""
     out.mkdir(parents=True, exist_ok=True)
+    refuse_links(out)
     with (out / "leaderboard.csv").open("w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(COLUMNS)
@@ -166,14 +256,15 @@ def write(
           f"{runs}, condition {meta.get('condition', 'nominal')}. "
           "Avoid % pooled over the scenarios [Wilson 95 %]; time, rudder and clearance are "
           "means over successful runs.", "",
-          "| rank | method | from | episodes | Avoid % | time s | rudder deg | clearance m |",
-          "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+          "| rank | method | from | episodes | Avoid % | time s | rudder deg | clearance m "
+          "| verified |",
+          "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for t in table:
         md.append(
             f"| {t['rank']} | {paper.LABELS.get(t['method'], t['method'])} | `{t['source']}` | "
             f"{t['episodes']} | {t['avoid_pct']:.1f} [{t['avoid_lo']:.1f}, {t['avoid_hi']:.1f}] "
             f"| {_num(t['time_s_mean'], 1)} | {_num(t['rud_tv_deg_mean'], 0)} | "
-            f"{_num(t['min_dis_m_mean'], 2)} |"
+            f"{_num(t['min_dis_m_mean'], 2)} | {t['verified']} |"
         )
     if tests:
         md += ["", "Submitted methods against every base method on the paired episodes "

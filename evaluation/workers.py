@@ -141,7 +141,9 @@ class _Late(BaseException):
 
 
 def _alarm(seconds: float) -> Any:
-    """A context that raises :class:`_Late` after ``seconds`` (main thread only)."""
+    """A context that raises :class:`_Late` after ``seconds``, and again each second
+    while it lasts (code that swallows one, a library's ``except BaseException``, does
+    not end the deadline); main thread only."""
     import contextlib
     import threading
 
@@ -150,15 +152,18 @@ def _alarm(seconds: float) -> Any:
         if threading.current_thread() is not threading.main_thread():
             yield
             return
+        armed = [True]
 
         def ring(signum: int, frame: Any) -> None:
-            raise _Late
+            if armed[0]:
+                raise _Late
 
         old = signal.signal(signal.SIGALRM, ring)
-        signal.setitimer(signal.ITIMER_REAL, seconds)
+        signal.setitimer(signal.ITIMER_REAL, seconds, 1.0)
         try:
             yield
         finally:
+            armed[0] = False
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
 
@@ -173,6 +178,7 @@ def run_serial(tasks: list[EpisodeTask]) -> Iterator[EpisodeResult]:
     for t in tasks:
         limit = deadline_s(t)
         for attempt in (0, 1):
+            runner._setup(t)  # building the controller and environment is not the episode
             try:
                 with _alarm(limit):
                     res = run_episode(t)

@@ -257,3 +257,46 @@ def test_expect_and_readme_are_checked_before_anything_runs(tmp_path):
     assert_user_error(["report", str(tmp_path), "--readme", "/nonexistent.md"], tmp_path,
                       "--readme /nonexistent.md")  # fmt: skip
     assert json.loads((tmp_path / "run.json").read_text()) == {}
+
+
+def test_the_leaderboard_verifies_a_submission_by_replay(tmp_path, monkeypatch):
+    from auvctl.evaluation import registry
+    from auvctl.evaluation.leaderboard import leaderboard
+
+    base, mine = tmp_path / "base", tmp_path / "mine"
+    run_compare(_settings(base, workers=1), log=lambda m: None)
+    monkeypatch.setattr(
+        registry, "_entry_points", lambda: {"seeker": "fake_controllers:make_straight"}
+    )
+    s = CompareSettings(["static"], ["seeker"], runs=2, out=mine, progress=False, workers=1,
+                        trajectory_runs=0)  # fmt: skip
+    run_compare(s, log=lambda m: None)
+    table, _ = leaderboard(base, [mine])
+    assert {t["method"]: t["verified"] for t in table} == {
+        "apf": "base",
+        "seeker": "replayed 2 of 2",
+    }
+    _forge(mine, _set("time_s", "30.0"))  # re-signed: the checksum passes
+    with pytest.raises(UserError, match=r"does not replay: time_s 30\.0 in the row"):
+        leaderboard(base, [mine])
+    monkeypatch.setattr(registry, "_entry_points", lambda: {})  # not buildable here
+    _forge(mine, _set("time_s", "31.0"))
+    table, _ = leaderboard(base, [mine])
+    assert {t["method"]: t["verified"] for t in table}["seeker"].startswith("unverified")
+
+
+def test_a_full_disk_at_the_final_rewrite_is_one_line_and_leaves_no_tmp(tmp_path, monkeypatch):
+    import errno
+
+    from auvctl.evaluation import episodes
+
+    path = tmp_path / "episodes.csv"
+    path.write_text("before\n")
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(episodes.os, "fsync", full)
+    with pytest.raises(UserError, match="No space left on device"):
+        episodes.write_text_atomic(path, "after\n")
+    assert path.read_text() == "before\n" and not list(tmp_path.glob("*.tmp"))

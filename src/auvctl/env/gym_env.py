@@ -62,6 +62,12 @@ class AUVAvoidEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None and (
+            isinstance(seed, bool)
+            or not isinstance(seed, int | np.integer)
+            or not 0 <= int(seed) <= MAX_SEED
+        ):  # checked before gymnasium's own check, which raises its own error type
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
         super().reset(seed=seed)
         if seed is not None:
             if not 0 <= int(seed) <= MAX_SEED:
