@@ -213,7 +213,9 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 def run(args: argparse.Namespace) -> int:
     from auvctl.control.base import MethodUnavailable
+    from auvctl.safeio import check_writable
 
+    check_writable(Path(args.onnx), "--onnx")
     try:
         res = export(args.method, args.weights, Path(args.onnx))
     except (MethodUnavailable, ValueError) as exc:

@@ -156,8 +156,12 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 def run(args: argparse.Namespace) -> int:
     from auvctl.control.base import MethodUnavailable
+    from auvctl.safeio import check_writable
 
     folder = Path(args.folder)
+    if Path(args.out).suffix.lower() not in (".gif", ".mp4"):  # before the replay, not after
+        raise UserError(f"--out {args.out}: write a .gif or an .mp4")
+    check_writable(Path(args.out), "--out")
     if args.every < 1:
         raise UserError("--every must be at least 1")
     if not (folder / "episodes.csv").exists():

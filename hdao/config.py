@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -75,6 +76,18 @@ class TrainConfig:
     lr_high_critic: float = 2.5e-4
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # a setting out of range fails here, in one line
+            v = getattr(self, f.name)
+            if f.type in ("int", "float") and (
+                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+            ):
+                raise ValueError(f"{f.name} is {v!r}; it must be a finite number")
+        for name in _AT_LEAST_ONE:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} is {getattr(self, name)!r}; it must be at least 1")
+        for name in ("gamma", "gae_lambda"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} is {getattr(self, name)!r}; it must be in (0, 1]")
         for name in self.scenarios:  # a bad randomisation fails here, in one line
             training_scenario(self, name)
 
@@ -105,6 +118,11 @@ class TrainConfig:
     @property
     def steps_per_env(self) -> int:
         return -(-self.rollout // self.n_envs)
+
+
+#: counts that must be at least 1 (a rollout of -5 steps has no meaning)
+_AT_LEAST_ONE = ("envs_per_scenario", "rollout", "action_repeat", "batch_size", "epochs",
+                 "total_steps", "torch_threads", "macro_steps")  # fmt: skip
 
 
 def training_scenario(cfg: TrainConfig, name: str) -> Scenario:

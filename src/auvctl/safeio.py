@@ -234,3 +234,21 @@ def refuse_links(folder: Path, depth: int = 3) -> None:
                 )
             if level < depth and e.is_dir(follow_symlinks=False):
                 todo.append((Path(e.path), level + 1))
+
+
+def check_writable(path: Path, what: str) -> None:
+    """UserError unless a file can be written at ``path``: its nearest existing folder
+    takes a new file (probed with a temporary file, removed at once), and ``path`` is not
+    a link, folder or device.  Called before any long work, so nothing is lost to a late
+    refusal."""
+    path = Path(path)
+    if os.path.islink(path) or (path.exists() and not path.is_file()):
+        raise UserError(f"{what} {path}: not a regular file (a link, folder or device)")
+    folder = path.parent if str(path.parent) else Path(".")
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UserError(f"{what} {path}: cannot write there ({exc.strerror or exc})") from None

@@ -91,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if not 1 <= args.processes <= 64:
         raise UserError("--processes must be between 1 and 64")
+    if args.set and "train" not in names:
+        raise UserError(f"--set goes with bench train; bench {args.target} takes no settings")
     if args.readme and not args.out:
         raise UserError("--readme needs --out (the bench file its table is made from)")
     results, texts = {}, []

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from auvctl.errors import UserError
 from auvctl.training.models import models_dir
 
 
@@ -102,6 +103,8 @@ def summary(folder: Path) -> list[dict[str, Any]]:
 
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.models) if args.models else models_dir()
+    if not folder.is_dir():
+        raise UserError(f"--models {folder}: no such folder (give a models folder)")
     rows = summary(folder)
     if args.per_method:
         print("\n".join(per_method(folder)))

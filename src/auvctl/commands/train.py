@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from auvctl.errors import UserError
+from auvctl.safeio import check_writable
 from auvctl.training.runlog import configure, parse_sets
 
 #: method -> the module with its ``default_config`` and ``TRAINER``
@@ -148,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--workers and --executor go with --seeds")
     seed = args.seed or 0
     out = Path(args.out) if args.out else run_folder(Path("runs/train"), args.method, seed)
+    check_writable(out / "checkpoint.json", "--out")
     if not args.resume and (out / "checkpoint.json").exists():
         raise UserError(
             f"{out} already holds a training run; pass --resume to continue it "
