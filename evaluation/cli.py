@@ -193,8 +193,10 @@ def user_current(path: str, origin: str) -> Any:
         if not (-90 <= lat <= 90 and -360 <= lon <= 360):
             raise UserError(f"--current-origin {origin!r}: latitude or longitude out of range")
         where = (lat, lon)
-    if not Path(path).is_file():
+    if not Path(path).exists():
         raise UserError(f"--current {path}: no such file")
+    if not Path(path).is_file():
+        raise UserError(f"--current {path}: not a regular file (a folder or device)")
     spec = CurrentSpec(
         "netcdf", {"path": str(Path(path).resolve()), "origin": where, "sha256": file_sha256(path)}
     )

@@ -70,3 +70,9 @@ def test_training_settings_out_of_range_are_one_line(tmp_path, setting):
     assert_user_error(["train", "ppo", "--steps", "1", "--set", setting, "--out", "t"], tmp_path,
                       setting.split("=")[0])  # fmt: skip
     assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize("current", ["/dev/zero", "."])
+def test_a_current_that_is_not_a_file_is_named_so(tmp_path, current):
+    assert_user_error(["compare", "--methods", "apf", "--scenarios", "static", "--current",
+                       current, "--out", "o"], tmp_path, "not a regular file")  # fmt: skip
