@@ -131,7 +131,25 @@ def build_graph(ctrl: Any) -> Any:
     graph = helper.make_graph(nodes, "auvctl_policy", inputs, outputs, inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)])
     model.producer_name = "auvctl"
+    helper.set_model_props(model, deployment_metadata(ctrl, kind))
     return model
+
+
+def deployment_metadata(ctrl: Any, kind: str) -> dict[str, str]:
+    """What a host needs beside the networks, from the policy file (strings: ONNX metadata,
+    read with ``InferenceSession.get_modelmeta().custom_metadata_map``): ``action_repeat``
+    (environment steps per decision) and, for HDAO, ``subgoal_scale`` (3 floats, m, comma
+    separated), ``subgoal_lead`` (m), ``subgoal_reached`` (m) and ``macro_steps``."""
+    cfg = getattr(ctrl, "config", None)
+    out: dict[str, str] = {}
+    if cfg is not None and hasattr(cfg, "action_repeat"):
+        out["action_repeat"] = str(int(cfg.action_repeat))
+    if kind == "hier":
+        out["subgoal_scale"] = ",".join(repr(float(v)) for v in ctrl.scale)
+        out["subgoal_lead"] = repr(float(cfg.subgoal_lead))
+        out["subgoal_reached"] = repr(float(cfg.subgoal_reached))
+        out["macro_steps"] = str(int(cfg.macro_steps))
+    return out
 
 
 def _reference(ctrl: Any, obs: np.ndarray, ctx: np.ndarray | None) -> list[np.ndarray]:

@@ -115,7 +115,7 @@ def test_gymnasium_vector_wrappers_accept_the_vector_env():
     obs, *_ = venv.step(np.zeros((2, 3)))
     assert obs.shape == (2, venv.single_observation_space.shape[0])
     with pytest.raises(ValueError, match="autoreset_mode"):
-        AUVAvoidVectorEnv(num_envs=2, autoreset_mode="disabled")
+        AUVAvoidVectorEnv(num_envs=2, autoreset_mode="sometimes")
 
 
 def test_hostile_actions_are_clipped_or_rejected():

@@ -253,4 +253,5 @@ def test_the_origin_is_in_info_and_random_origins_avoid_the_equator():
         core.refresh()
         lat, _ = core.info(0)["origin"]
         assert abs(lat) >= 5.0
-    assert AUVAvoidCore(make_config("static"), n=1).info(0)["origin"] is None
+    info = AUVAvoidCore(make_config("static"), n=1).info(0)
+    assert info["origin_valid"] is False and info["origin"].tolist() == [0.0, 0.0]

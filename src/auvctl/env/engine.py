@@ -182,6 +182,19 @@ class AUVAvoidCore:
             }  # fmt: skip
         check_compiled_layout()
 
+    @property
+    def step_limit(self) -> int:
+        """Steps after which an episode ends as ``timeout`` (truncated)."""
+        return int(self._ip[layout.IP_MAX_STEPS])
+
+    def set_step_limit(self, steps: int | None) -> None:
+        """End episodes as ``timeout`` after ``steps`` steps (None: the scenario's
+        ``time_limit / dt``); the observation's elapsed-time entry follows it."""
+        n = self.max_steps if steps is None else int(steps)
+        if n < 1:
+            raise ValueError(f"the step limit must be at least 1, got {steps}")
+        self._ip[layout.IP_MAX_STEPS] = n
+
     # ------------------------------------------------------------------ reset
     def reset_env(self, i: int, seed: int) -> Episode:
         """Start episode ``seed`` in slot i (world from the seed alone).  Call
@@ -438,9 +451,11 @@ class AUVAvoidCore:
             "obstacles": told,
             "current": self.vc_known[i].copy(),  # what the vehicle is told
             "current_valid": bool(self.vc_valid[i]),
-            # the mission box's origin (lat, lon deg) in a current file, else None: a
-            # vehicle knows where it is
+            # the mission box's origin (lat, lon deg) in a current file, else (0, 0) with
+            # origin_valid False (fixed types: no None or NaN in an info); a vehicle knows
+            # where it is
             "origin": self._origin(i),
+            "origin_valid": "origin_lat" in self._current_model(i),
             # what the vehicle can tell: from its tracks under sonar, else the truth
             "min_clearance": float(self._told("min_clear", self.min_clearance)[i]),
             "risk_max": float(self._told("risk_max", self.risk_max)[i]),
@@ -452,17 +467,21 @@ class AUVAvoidCore:
                 "current": self.vc[i].copy(),
                 "applied_input": self.sim.u[i].copy(),
                 "obstacles": truth_obstacles,
-                "current_model": self.current.describe(i),
+                "current_model": self._current_model(i),
                 "min_clearance": float(self.min_clearance[i]),
                 "cti_max": float(self.cti_max[i]),
             },
         }
 
-    def _origin(self, i: int) -> tuple[float, float] | None:
-        d = self.current.describe(i)
+    def _current_model(self, i: int) -> dict[str, Any]:
+        return self.current.describe(i)
+
+    def _origin(self, i: int) -> np.ndarray:
+        """(2,) float64 lat, lon (deg) of slot i's box origin; (0, 0) without a file."""
+        d = self._current_model(i)
         if "origin_lat" not in d:
-            return None
-        return (d["origin_lat"], d["origin_lon"])
+            return np.zeros(2)
+        return np.array([d["origin_lat"], d["origin_lon"]])
 
     def _told(self, name: str, truth: np.ndarray) -> np.ndarray:
         return self._scratch[name] if self.perception.active else truth
