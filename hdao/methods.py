@@ -12,16 +12,13 @@ from pathlib import Path
 from auvctl.control.base import Controller, MethodUnavailable
 from auvctl.hdao.policy import HDAOController, PolicyController
 from auvctl.training.checkpoint import CheckpointError
-from auvctl.training.models import policy_path
+from auvctl.training.models import missing_weights, policy_path
 
 
 def _load(method: str, weights: str | Path | None, cls: type[PolicyController]) -> Controller:
     path = policy_path(method, weights)
     if not path.with_name(path.name + ".json").exists():
-        raise MethodUnavailable(
-            f"{method} unavailable: no trained weights at {path}.json "
-            f"(train them with `auvctl train {method}`)"
-        )
+        raise MethodUnavailable(missing_weights(method, path))
     try:
         ctrl = cls(path)
     except CheckpointError as exc:

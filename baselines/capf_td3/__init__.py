@@ -16,14 +16,11 @@ def make_controller(weights: str | Path | None = None, **_: Any) -> Controller:
     """Registry factory: the shipped (or given) weights, else :class:`MethodUnavailable`."""
     from auvctl.baselines.capf_td3.controller import CAPFTD3Controller
     from auvctl.training.checkpoint import CheckpointError
-    from auvctl.training.models import policy_path
+    from auvctl.training.models import missing_weights, policy_path
 
     path = policy_path("capf-td3", weights)
     if not path.with_name(path.name + ".json").exists():
-        raise MethodUnavailable(
-            f"capf-td3 unavailable: no trained weights at {path}.json "
-            "(train them with `auvctl train capf-td3`)"
-        )
+        raise MethodUnavailable(missing_weights("capf-td3", path))
     try:
         return CAPFTD3Controller(path)
     except CheckpointError as exc:
