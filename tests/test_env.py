@@ -356,3 +356,20 @@ def test_risk_config_as_a_dict_as_a_policy_sidecar_gives_it():
     cfg = make_config("static", risk_config={"dcpa_range": 7.0, "cti": {"k1": 0.4}})
     assert cfg.risk_config.dcpa_range == 7.0 and cfg.risk_config.cti.k1 == 0.4
     assert cfg.risk_config.cti.k2 == 0.1  # the rest as default
+
+
+def test_frames_reuse_one_figure_and_leave_nothing_behind():
+    """render() keeps one figure and redraws only what moves (blitting): each frame is the
+    frame a new figure draws of the same state, pixel for pixel."""
+    from auvctl.env.render import render_frame
+
+    env = AUVAvoidEnv(scenario="high-speed", render_mode="rgb_array", sonar={"mode": "sonar"})
+    env.reset(seed=2)
+    first = env.render()
+    renderer = env._renderer
+    for _ in range(30):
+        env.step(np.array([0.8, 0.3, 0.0]))
+    frame = env.render()
+    assert env._renderer is renderer and not np.array_equal(frame, first)
+    fresh = render_frame(env.core, 0, np.array(env._trail).reshape(-1, 3))
+    assert np.array_equal(frame, fresh)

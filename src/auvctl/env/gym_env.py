@@ -95,6 +95,7 @@ class AUVAvoidEnv(gym.Env):
         self._ended = True  # step() needs a reset() first
         self._trail: list[np.ndarray] = []  # the vehicle's positions, for render()
         self._make_limit = _limit_of_gym_make()  # gym.make's max_episode_steps, else None
+        self._renderer: Any = None  # auvctl.env.render.FrameRenderer, made by render()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -148,9 +149,11 @@ class AUVAvoidEnv(gym.Env):
         views (:mod:`auvctl.env.render`); else None."""
         if self.render_mode != "rgb_array":
             return None
-        from auvctl.env.render import render_frame
+        if self._renderer is None:  # one figure for every frame (not pickled: rebuilt)
+            from auvctl.env.render import FrameRenderer
 
-        return render_frame(self.core, 0, np.array(self._trail).reshape(-1, 3))
+            self._renderer = FrameRenderer(self.core)
+        return self._renderer.frame(self.core, 0, np.array(self._trail).reshape(-1, 3))
 
     def __getstate__(self) -> dict[str, Any]:
         """The saved state, listed: configuration, render mode, spec, the seed streams

@@ -63,6 +63,7 @@ class _Batch:
         self._models: list[dict[str, Any] | None] = [None] * n  # describe(i), per episode
         #: each slot's positions this episode (NED m), for rendering; None: not kept
         self.trails: list[list[np.ndarray]] | None = [[] for _ in range(n)] if trails else None
+        self._renderer: Any = None
         self.outcome = np.zeros(n, dtype=np.int64)  # the last step's, before any autoreset
         self.cost = np.zeros(n)
 
@@ -188,13 +189,16 @@ class _Batch:
         }
 
     def frames(self) -> tuple[np.ndarray, ...]:
-        """Every slot's frame (H, W, 3) uint8 (:func:`auvctl.env.render.render_frame`)."""
-        from auvctl.env.render import render_frame
+        """Every slot's frame (H, W, 3) uint8 (:class:`auvctl.env.render.FrameRenderer`:
+        one figure for all, not pickled)."""
+        from auvctl.env.render import FrameRenderer
 
         assert self.trails is not None
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.core)
+        r = self._renderer
         return tuple(
-            render_frame(self.core, i, np.array(t).reshape(-1, 3))
-            for i, t in enumerate(self.trails)
+            r.frame(self.core, i, np.array(t).reshape(-1, 3)) for i, t in enumerate(self.trails)
         )
 
     def __getstate__(self) -> dict[str, Any]:
