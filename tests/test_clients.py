@@ -241,3 +241,24 @@ def test_sb3_ppo_trains_through_both_paths():
         model.learn(1024)
         assert model.num_timesteps >= 1024, name
         _finite_rollout(model)
+
+
+@pytest.mark.slow
+def test_tianshou_collects_into_a_buffer_without_nan():
+    """tianshou's collector checks its buffer for NaN (its trainer raises
+    MalformedBufferError on any): the infos must stack without None or NaN."""
+    pytest.importorskip("tianshou")
+    pytest.importorskip("pettingzoo")  # tianshou.env imports it
+    from tianshou.algorithm.algorithm_base import RandomActionPolicy
+    from tianshou.data import Collector, VectorReplayBuffer
+    from tianshou.env import DummyVectorEnv
+
+    envs = DummyVectorEnv([lambda: gym.make("auvctl/AUVAvoid-v0", scenario="static",
+                                            time_limit=5.0) for _ in range(2)])  # fmt: skip
+    buf = VectorReplayBuffer(2000, 2)
+    collector = Collector(RandomActionPolicy(envs.action_space[0]), envs, buf,
+                          raise_on_nan_in_buffer=True)  # fmt: skip
+    collector.reset()
+    stats = collector.collect(n_step=400)  # past episode ends: resets too
+    assert stats.n_collected_steps >= 400 and stats.n_collected_episodes >= 2
+    assert not buf.hasnull()
