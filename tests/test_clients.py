@@ -262,3 +262,50 @@ def test_tianshou_collects_into_a_buffer_without_nan():
     stats = collector.collect(n_step=400)  # past episode ends: resets too
     assert stats.n_collected_steps >= 400 and stats.n_collected_episodes >= 2
     assert not buf.hasnull()
+
+
+@pytest.mark.slow
+def test_skrl_ppo_trains_with_a_finite_memory():
+    pytest.importorskip("skrl")
+    torch = pytest.importorskip("torch")
+    from skrl.agents.torch.ppo import PPO
+    from skrl.envs.wrappers.torch import wrap_env
+    from skrl.memories.torch import RandomMemory
+    from skrl.models.torch import DeterministicMixin, GaussianMixin, Model
+    from skrl.trainers.torch import SequentialTrainer
+    from torch import nn
+
+    class Policy(GaussianMixin, Model):
+        def __init__(self, obs: Any, act: Any) -> None:
+            Model.__init__(self, observation_space=obs, action_space=act, device="cpu")
+            GaussianMixin.__init__(self, clip_actions=True)
+            self.net = nn.Sequential(nn.Linear(self.num_observations, 32), nn.Tanh(),
+                                     nn.Linear(32, self.num_actions))  # fmt: skip
+            self.log_std = nn.Parameter(torch.zeros(self.num_actions))
+
+        def compute(self, inputs: dict, role: str = "") -> tuple:
+            return self.net(inputs["observations"]), {"log_std": self.log_std}
+
+    class Value(DeterministicMixin, Model):
+        def __init__(self, obs: Any, act: Any) -> None:
+            Model.__init__(self, observation_space=obs, action_space=act, device="cpu")
+            DeterministicMixin.__init__(self)
+            self.net = nn.Sequential(nn.Linear(self.num_observations, 32), nn.Tanh(),
+                                     nn.Linear(32, 1))  # fmt: skip
+
+        def compute(self, inputs: dict, role: str = "") -> tuple:
+            return self.net(inputs["observations"]), {}
+
+    venv = gym.make_vec("auvctl/AUVAvoid-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        scenario="static", time_limit=5.0)  # fmt: skip
+    env = wrap_env(venv, wrapper="gymnasium")
+    mem = RandomMemory(memory_size=64, num_envs=env.num_envs, device="cpu")
+    spaces = (env.observation_space, env.action_space)
+    agent = PPO(models={"policy": Policy(*spaces), "value": Value(*spaces)}, memory=mem,
+                observation_space=spaces[0], action_space=spaces[1], device="cpu",
+                cfg={"rollouts": 64, "learning_epochs": 1, "mini_batches": 1})  # fmt: skip
+    cfg = {"timesteps": 2048, "headless": True, "disable_progressbar": True}
+    trainer = SequentialTrainer(env=env, agents=agent, cfg=cfg)
+    trainer.train()
+    for name in ("observations", "actions", "rewards", "values", "log_prob", "returns"):
+        assert torch.isfinite(mem.get_tensor_by_name(name).float()).all(), name
