@@ -92,15 +92,17 @@ def _hash(obj: Any) -> str:
 def episode_config(
     spec: MethodSpec, sc: Scenario, base_seed: int, weights: str | None = None
 ) -> dict[str, Any]:
-    """Everything that determines an episode's row (its hash is stored per row);
-    ``weights``: the SHA-256 of a learned method's weights."""
+    """Everything that determines an episode's row (its hash is stored per row): the
+    method, its options, the scenario, the base seed and the episode code's fingerprint
+    (not the version label: a release changes no episode); ``weights``: the SHA-256 of a
+    learned method's weights."""
     d = {
         "method": spec.name,
         "target": spec.target,
         "options": spec.options,
         "scenario": sc.as_dict(),
         "base_seed": base_seed,
-        "auvctl": __version__,
+        "code": code_fingerprint(),
     }
     if weights is not None:
         d["weights"] = weights
@@ -406,7 +408,6 @@ def _run_compare(s: CompareSettings, log: Callable[[str], None]) -> dict[str, An
             {
                 "scenarios": {sc.name: sc.as_dict() for sc in scen_objs},
                 "seed": s.seed,
-                "auvctl": __version__,
                 "code": code,
                 "method_options": s.method_options or {},
             }

@@ -125,7 +125,9 @@ def test_expect_strict_exits_1_on_a_mismatch(tmp_path, capsys):
     args = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
             "--no-progress", "--out", str(tmp_path / "a")]  # fmt: skip
     ref = tmp_path / "ref.csv"
-    assert main([*args, "--expect", str(ref)]) == 0  # friendly default: no reference is no error
+    # a missing reference is a mistake, said before any episode runs
+    assert_user_error([*args, "--expect", str(ref)], tmp_path, match="no such file")
+    assert main(args) == 0
     shutil.copy(tmp_path / "a" / "episodes.csv", ref)
     assert main([*args, "--expect", str(ref), "--strict"]) == 0
     out = capsys.readouterr().out

@@ -126,7 +126,7 @@ def test_registry_names_shielded_methods():
     assert split_seed("hdao-seed3+shield") == ("hdao+shield", 3)
     assert split_seed("apf+shield") == ("apf+shield", None)
     for bad in ("nope+shield", "hdao+shield+shield", "+shield"):
-        with pytest.raises(ValueError, match="unknown method"):
+        with pytest.raises(ValueError, match=r"unknown method|is not allowed"):
             resolve(bad)
     with pytest.raises(TypeError, match="not a safety-layer setting"):
         resolve("apf+shield", {"gain": 1.0}).make()
@@ -188,7 +188,7 @@ def test_the_dev_table_pools_folders_and_refuses_evaluation_seeds(tmp_path):
             "named by the name",
         ),
         (["--methods", "hdao+shield+shield"], "takes the safety layer once"),
-        (["--methods", "apf,+shield"], "unknown method '+shield'"),
+        (["--methods", "apf,+shield"], "method name '+shield' is not allowed"),
         (
             ["--methods", "apf+shield", "--method-option", "apf+shield.hold=1e308"],
             "hold must be a number",
