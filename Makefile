@@ -149,9 +149,9 @@ tune: setup
 	  --storage $(TUNE_STORAGE)
 	$(MAKE) ledger
 ledger: setup
-	$(VENV)/bin/auvctl tune --ledger results/tuning --storage $(TUNE_STORAGE)
+	$(VENV)/bin/auvctl tune --ledger results/tuning --storage $(TUNE_STORAGE) --readme README.md
 
 # The confirmatory protocol (docs/protocol.md): sealed episodes, resumable; every run is
 # appended to results/confirm/history.jsonl
 confirm: setup
-	$(VENV)/bin/auvctl confirm --out results/confirm
+	$(VENV)/bin/auvctl confirm --out results/confirm --readme README.md

@@ -11,19 +11,24 @@ README or the documentation is typed by hand:
   tested; markers in :mod:`auvctl.evaluation.reproduction`);
 - ``bench``: the performance figures of ``DIR/bench.json`` (written by ``auvctl bench all
   --out DIR/bench.json``), one column per machine, each named by its CPU
-  (:func:`bench_markdown`).
+  (:func:`bench_markdown`);
+- ``confirm``: the confirmatory verdicts, written by ``auvctl confirm --readme FILE``;
+- ``budget``: the tuning budget per method, written by ``auvctl tune --ledger DIR --readme
+  FILE``.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 from auvctl.evaluation import paper
 from auvctl.evaluation.reproduction import END as REPRODUCTION_END
 from auvctl.evaluation.reproduction import START as REPRODUCTION_START
 
-__all__ = ["MARKERS", "bench_markdown", "block", "headline_markdown", "update_blocks"]
+__all__ = ["MARKERS", "bench_markdown", "block", "headline_markdown", "read_targets",
+           "update_blocks", "write_targets"]  # fmt: skip
 
 _WRITER = "(written by `auvctl report results --readme FILE`)"
 #: block name -> (start marker, end marker)
@@ -31,7 +36,11 @@ MARKERS: dict[str, tuple[str, str]] = {
     "headline": (f"<!-- headline:start {_WRITER} -->", "<!-- headline:end -->"),
     "reproduction": (REPRODUCTION_START, REPRODUCTION_END),
     "bench": (f"<!-- bench:start {_WRITER} -->", "<!-- bench:end -->"),
-}
+    "confirm": ("<!-- confirm:start (written by `auvctl confirm --readme FILE`) -->",
+                "<!-- confirm:end -->"),
+    "budget": ("<!-- budget:start (written by `auvctl tune --ledger DIR --readme FILE`) -->",
+               "<!-- budget:end -->"),
+}  # fmt: skip
 SCENARIOS = ("static", "low-speed", "high-speed")
 
 
@@ -54,6 +63,38 @@ def update_blocks(text: str, blocks: dict[str, str]) -> tuple[str, list[str]]:
         names = ", ".join(MARKERS[n][0] for n in blocks)
         raise ValueError(f"no generated block's markers found (looked for {names})")
     return text, done
+
+
+def read_targets(files: list[str], names: tuple[str, ...], flag: str = "--readme"
+                 ) -> dict[Path, str]:  # fmt: skip
+    """Each file's text, checked before any work: readable, at most 16 MiB, holding the
+    markers of at least one of ``names`` (UserError otherwise, naming the file)."""
+    from auvctl.errors import UserError
+    from auvctl.safeio import MIB, read_text_capped
+
+    texts = {}
+    for f in files:
+        path = Path(f)
+        texts[path] = read_text_capped(path, 16 * MIB, f"{flag} {path}")
+        try:
+            update_blocks(texts[path], dict.fromkeys(names, ""))
+        except ValueError as exc:
+            raise UserError(f"{flag} {path}: {exc}") from None
+    return texts
+
+
+def write_targets(texts: dict[Path, str], blocks: dict[str, str], who: str,
+                  flag: str = "--readme") -> None:  # fmt: skip
+    """Rewrite ``blocks`` in every file of ``texts`` (from :func:`read_targets`)."""
+    from auvctl.errors import UserError
+
+    for path, text in texts.items():
+        try:
+            new, done = update_blocks(text, blocks)
+            path.write_text(new)
+        except (OSError, ValueError) as exc:
+            raise UserError(f"{flag} {path}: {exc}") from None
+        print(f"{who}: {', '.join(done)} rewritten in {path}")
 
 
 def block(text: str, name: str) -> str:

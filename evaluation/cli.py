@@ -244,6 +244,10 @@ def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+#: the blocks ``auvctl report --readme`` writes
+REPORT_BLOCKS = ("headline", "reproduction", "bench")
+
+
 def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("folder", help="a folder written by auvctl compare")
     sp.add_argument(
@@ -264,22 +268,13 @@ def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace
 
 
 def run_report_cli(args: argparse.Namespace) -> int:
+    from auvctl.evaluation.blocks import read_targets
     from auvctl.evaluation.report import write_report
-    from auvctl.safeio import MIB, read_text_capped
 
     folder = Path(args.folder)
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
-    from auvctl.evaluation.blocks import MARKERS, update_blocks
-
-    texts = {}
-    for f in args.readme:  # every file checked before anything is written
-        path = Path(f)
-        texts[path] = read_text_capped(path, 16 * MIB, f"--readme {path}")
-        try:
-            update_blocks(texts[path], dict.fromkeys(MARKERS, ""))
-        except ValueError as exc:
-            raise UserError(f"--readme {path}: {exc}") from None
+    texts = read_targets(args.readme, REPORT_BLOCKS)  # checked before anything is written
     if args.html:
         try:
             import plotly  # noqa: F401
@@ -294,7 +289,7 @@ def run_report_cli(args: argparse.Namespace) -> int:
     if args.readme:
         import json
 
-        from auvctl.evaluation.blocks import bench_markdown, headline_markdown
+        from auvctl.evaluation.blocks import bench_markdown, headline_markdown, write_targets
 
         meta = {}
         if (folder / "run.json").exists():
@@ -306,13 +301,7 @@ def run_report_cli(args: argparse.Namespace) -> int:
         bench = folder / "bench.json"
         if bench.exists():
             blocks["bench"] = bench_markdown(json.loads(bench.read_text()))
-        for path, text in texts.items():
-            try:
-                text, done = update_blocks(text, blocks)
-                path.write_text(text)
-            except (OSError, ValueError) as exc:
-                raise UserError(f"--readme {path}: {exc}") from None
-            print(f"report: {', '.join(done)} rewritten in {path}")
+        write_targets(texts, blocks, "report")
     return 0
 
 

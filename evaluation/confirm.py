@@ -245,6 +245,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         "committed verdicts use evaluation/protocol.toml)",
     )
     sp.add_argument(
+        "--readme",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="also rewrite FILE's confirm block (the verdicts) between its markers; repeatable",
+    )
+    sp.add_argument(
         "--plan",
         metavar="PILOT",
         default=None,
@@ -254,7 +261,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvctl.evaluation.confirm_report import append_history, record_start, write_outputs
+    from auvctl.evaluation.blocks import read_targets, write_targets
+    from auvctl.evaluation.confirm_report import (
+        append_history,
+        readme_markdown,
+        record_start,
+        write_outputs,
+    )
     from auvctl.evaluation.protocol import PROTOCOL_FILE, load_protocol, sealed_inputs
     from auvctl.training.models import models_dir
 
@@ -268,6 +281,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{path}: {exc}") from None
     if args.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
+    texts = read_targets(args.readme, ("confirm",))  # checked before any episode
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan
 
@@ -293,5 +307,6 @@ def run(args: argparse.Namespace) -> int:
             "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
     append_history(out, p, comps, meta)
     write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
+    write_targets(texts, {"confirm": readme_markdown(p, comps, meta)}, "confirm")
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

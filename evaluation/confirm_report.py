@@ -14,9 +14,6 @@ from typing import Any
 
 from auvctl.evaluation.protocol import Protocol
 
-#: verdicts.md's block in the README (written by ``auvctl report --readme``)
-START = "<!-- confirm:start (written by `make confirm`) -->"
-END = "<!-- confirm:end -->"
 COLUMNS = ("hypothesis", "family", "kind", "metric", "a", "b", "condition", "seeds_a",
            "seeds_b", "delta", "ci_lo", "ci_hi", "margin", "p_support", "p_support_adj",
            "p_refute", "p_refute_adj", "power", "verdict", "decide", "per_scenario")  # fmt: skip
@@ -92,6 +89,32 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
             f"{_fmt(r['mean'], r['metric'])} | {_p(r['p_support'])} ({_p(r['p_support_adj'])}) "
             f"| {r['verdict']} |"
         )
+    return "\n".join(md) + "\n"
+
+
+def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any]) -> str:
+    """The README's block: one line per claim (its verdict, the primary estimates), with
+    the run that decided it; the full tables are in verdicts.md."""
+    md = [
+        f"Decided on {meta['date'][:10]} on sealed episodes (base seed {meta['seed']}, "
+        f"{meta['episodes']} per scenario, {meta['heldout_episodes']} per held-out condition;"
+        f" code `{meta['code_fingerprint']}`, weights `{meta['weights_digest'][:12]}`), "
+        f"alpha = {p.alpha} with Holm's correction within each family. Primary estimates "
+        "across training seeds [90 % interval].",
+        "",
+        "| id | claim | verdict | estimate |",
+        "|---|---|---|---|",
+    ]
+    for h, word, cs in claim_rows(p, comps):
+        ev = "; ".join(
+            f"vs {c.b}{'' if c.condition == 'nominal' else ' (' + c.condition + ')'} "
+            f"{_fmt(c.delta, c.metric)} [{_fmt(c.ci[0], c.metric)}, {_fmt(c.ci[1], c.metric)}]"
+            f" {UNITS[c.metric][0]}"
+            for c in cs
+        )
+        md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |")
+    md += ["", "Every comparison, its power and what would decide an inconclusive one: "
+           "[results/confirm/verdicts.md](results/confirm/verdicts.md)."]  # fmt: skip
     return "\n".join(md) + "\n"
 
 

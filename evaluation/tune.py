@@ -365,10 +365,19 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         default=None,
         help="write the tuning ledger of the storage's studies into DIR and stop",
     )
+    sp.add_argument(
+        "--readme",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="with --ledger: also rewrite FILE's budget block between its markers; repeatable",
+    )
     return run
 
 
 def _check(args: argparse.Namespace) -> tuple[str, ...]:
+    if args.readme and args.ledger is None:
+        raise UserError("--readme goes with --ledger DIR (the budget table is the ledger's)")
     if args.ledger is not None:
         return ()
     if not args.methods:
@@ -400,9 +409,13 @@ def run(args: argparse.Namespace) -> int:
     except ImportError:
         raise UserError("auvctl tune needs Optuna: pip install 'auvctl[tune]'") from None
     if args.ledger is not None:
-        from auvctl.evaluation.tuning_ledger import write_ledger
+        from auvctl.evaluation.blocks import read_targets, write_targets
+        from auvctl.evaluation.tuning_ledger import readme_markdown, write_ledger
 
-        write_ledger(args.storage, Path(args.ledger))
+        texts = read_targets(args.readme, ("budget",))
+        out = Path(args.ledger)
+        write_ledger(args.storage, out)
+        write_targets(texts, {"budget": readme_markdown(out)}, "tune")
         return 0
     s = TuneSettings(
         methods=methods, trials=args.trials, steps=args.steps, fraction=args.fraction,

@@ -155,6 +155,24 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def readme_markdown(out: Path) -> str:
+    """The README's budget block: the ledger's budget table and each method's best trial so
+    far (objective on the tune-eval seeds), from the files :func:`write_ledger` wrote."""
+    best = json.loads((out / "best.json").read_text())
+    got = [f"{m} {b['objective']:.1f} (trial {b['trial']})" for m, b in best.items() if b]
+    none = [m for m, b in best.items() if not b]
+    return (
+        "Equal-budget tuning (`make tune`, docs/tuning.md): counted trials and CPU per "
+        "method, the hand-tuned history counted against its method's budget.\n\n"
+        + (out / "budget.md").read_text()
+        + "\nBest objective so far (100 x success - 0.001 x rudder - 0.0001 x time, on the "
+        "tune-eval seeds): "
+        + ("; ".join(got) or "none yet")
+        + (f"; no complete trial yet: {', '.join(none)}" if none else "")
+        + ". Ledger: [results/tuning/](results/tuning/budget.md).\n"
+    )
+
+
 def plot_objective(rows: list[dict[str, Any]], path: Path) -> None:
     """The objective of every complete trial, and the best so far, per method."""
     import matplotlib

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from auvctl.evaluation import confirm_stats as cs
+from auvctl.evaluation.blocks import MARKERS
 from auvctl.evaluation.protocol import (
     PROTOCOL_FILE,
     condition_seed,
@@ -207,9 +208,12 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     draft = tmp_path / "draft.toml"
     draft.write_text(DRAFT)
     out = tmp_path / "confirm"
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{MARKERS['confirm'][0]}\n{MARKERS['confirm'][1]}\n")
     args = ["confirm", "--protocol", str(draft), "--out", str(out), "--workers", "1",
-            "--no-progress"]  # fmt: skip
+            "--no-progress", "--readme", str(readme)]  # fmt: skip
     assert main(args) == 0
+    assert "| T1 |" in readme.read_text() and "verdicts.md" in readme.read_text()
     meta = json.loads((out / "confirm.json").read_text())
     assert meta["seed"] == sealed_inputs(ROOT / "models", draft)["seed"]
     nominal = json.loads((out / "nominal" / "run.json").read_text())
@@ -225,6 +229,18 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     assert [bool(h.get("started")) for h in hist] == [True, False, True, False]
     assert hist[0]["resumed_episodes"] == 0 and hist[2]["resumed_episodes"] > 0
     assert hist[3]["verdicts"].keys() == {"T1", "T2"}
+
+
+def test_confirm_checks_its_readme_before_any_sealed_episode(tmp_path, capsys):
+    from auvctl.cli import main
+
+    readme = tmp_path / "README.md"
+    readme.write_text("no markers here\n")
+    out = tmp_path / "o"
+    assert main(["confirm", "--out", str(out), "--readme", str(readme)]) == 2
+    err = capsys.readouterr().err
+    assert "--readme" in err and "markers" in err and "Traceback" not in err
+    assert not out.exists()  # nothing ran, nothing recorded
 
 
 def test_confirm_refuses_a_bad_protocol_in_one_line(tmp_path, capsys):

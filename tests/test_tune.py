@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
 from auvctl.evaluation import search_space as ss
+from auvctl.evaluation.blocks import MARKERS
 from auvctl.evaluation.tune import objective_value
 
 
@@ -56,6 +58,14 @@ def test_the_objective_is_success_first_with_rudder_and_time_as_tie_breaks():
     assert one_episode > 1e-3 * 330
 
 
+def test_the_readme_budget_block_is_the_ledgers_table():
+    from auvctl.evaluation.tuning_ledger import readme_markdown
+
+    ledger = Path(__file__).resolve().parents[1] / "results" / "tuning"
+    md = readme_markdown(ledger)
+    assert (ledger / "budget.md").read_text() in md and "Best objective so far" in md
+
+
 def test_bad_arguments_are_one_line(tmp_path, capsys):
     from auvctl.cli import main
 
@@ -63,6 +73,7 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
                       (["tune", "ppo", "--trials", "0"], "--trials"),
                       (["tune", "ppo", "--cpu-budget", "nan"], "--cpu-budget"),
                       (["tune", "ppo", "--fraction", "0"], "--fraction"),
+                      (["tune", "ppo", "--readme", "README.md"], "--readme goes with"),
                       (["tune"], "name the methods")):  # fmt: skip
         assert main([*args, "--storage", str(tmp_path / "s.db")]) == 2
         err = capsys.readouterr().err
@@ -78,7 +89,12 @@ def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
               "--work", str(tmp_path / "work")]  # fmt: skip
     assert main(["tune", "ppo", "--trials", "2", *common]) == 0
     assert main(["tune", "ppo", "--trials", "3", *common]) == 0  # resumes: one more trial
-    assert main(["tune", "--ledger", str(tmp_path / "ledger"), *common[4:6]]) == 0
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{MARKERS['budget'][0]}\nold\n{MARKERS['budget'][1]}\ntail\n")
+    ledger = ["tune", "--ledger", str(tmp_path / "ledger"), *common[4:6]]
+    assert main([*ledger, "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert "old" not in text and "| ppo | 3 |" in text and text.endswith("tail\n")
     rows = (tmp_path / "ledger" / "trials.csv").read_text().splitlines()
     states = [r.split(",")[2] for r in rows[1:]]
     assert states.count("complete") == 3 and "history" not in states  # ppo: in-space only
