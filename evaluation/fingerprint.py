@@ -19,6 +19,10 @@ PACKAGES = ("auvctl", "auvctl.baselines", "auvctl.hdao", "auvctl.evaluation")
 #: the subpackages that an installed ``auvctl`` holds inside it (hashed under their names)
 _NESTED = {"baselines", "hdao", "evaluation"}
 
+#: imported by every episode but holding only the version label, which no row depends on
+#: (a row's config hash carries this fingerprint instead): a release changes no result
+LABEL_ONLY = frozenset({"auvctl/_version.py"})
+
 #: sources that only train, present, export or drive the command line: an episode never
 #: imports them (tests/test_evaluation.py plays every kind of method, under the degraded
 #: conditions too, to check), so they stay out of the fingerprint: a new table layout, an
@@ -72,6 +76,7 @@ NOT_IN_EPISODES = frozenset(
         "auvctl.evaluation/show.py",
         "auvctl.evaluation/stats.py",
     }
+    | LABEL_ONLY
 )
 
 

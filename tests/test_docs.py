@@ -124,7 +124,7 @@ def test_one_version_and_a_changelog_entry_for_it():
     pyproject = (ROOT / "pyproject.toml").read_text()
     project = pyproject.split("[project]", 1)[1].split("\n[", 1)[0]
     assert 'dynamic = ["version"]' in project and "\nversion =" not in project
-    assert 'version = { attr = "auvctl.__version__" }' in pyproject
+    assert 'version = { attr = "auvctl._version.__version__" }' in pyproject
     assert version("auvctl") == auvctl.__version__
     changelog = (ROOT / "CHANGELOG.md").read_text()
     assert f"## [{auvctl.__version__}]" in changelog

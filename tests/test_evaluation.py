@@ -328,14 +328,17 @@ def test_the_code_fingerprint_covers_every_module_an_episode_imports():
     source file."""
     import json
 
-    from auvctl.evaluation.fingerprint import NOT_IN_EPISODES, source_files
+    from auvctl.evaluation.fingerprint import LABEL_ONLY, NOT_IN_EPISODES, source_files
 
     out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
                          check=True, timeout=600).stdout  # fmt: skip
     seen = json.loads(out.splitlines()[-1])
     assert "auvctl.evaluation/runner.py" in seen and "auvctl/env/engine.py" in seen
     assert "auvctl/world/sonar.py" in seen and "auvctl/model/mismatch.py" in seen
-    assert sorted(NOT_IN_EPISODES & set(seen)) == []
+    assert sorted((NOT_IN_EPISODES - LABEL_ONLY) & set(seen)) == []
+    assert LABEL_ONLY <= set(seen)  # the version module is there, and holds only the label
+    version = dict(source_files())["auvctl/_version.py"].read_text()
+    assert version.count("=") == 1 and "__version__ = " in version
     assert NOT_IN_EPISODES <= {key for key, _ in source_files()}
 
 

@@ -1,6 +1,8 @@
 """auvctl: compare AUV controllers on 3D dynamic obstacle avoidance in ocean currents."""
 
-__version__ = "0.1.0"
+from auvctl._version import __version__
+
+__all__ = ["__version__"]
 
 
 def _register_envs() -> None:
