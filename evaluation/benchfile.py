@@ -17,7 +17,7 @@ from typing import Any
 
 from auvctl.errors import UserError
 
-__all__ = ["machine_entry", "record", "record_run", "write_bench_blocks"]
+__all__ = ["check_pages", "machine_entry", "record", "record_run", "write_bench_blocks"]
 
 
 def machine_entry(
@@ -63,18 +63,18 @@ def record(path: Path, entry: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def check_pages(pages: list[str]) -> None:
+    """UserError now, before anything is measured, unless every page can take the table."""
+    from auvctl.evaluation.blocks import read_targets
+
+    read_targets(pages, ("bench",))
+
+
 def write_bench_blocks(bench: dict[str, Any], files: list[str]) -> None:
     """Rewrite the bench block of every file in ``files`` from ``bench``."""
-    from auvctl.evaluation.blocks import bench_markdown, update_blocks
+    from auvctl.evaluation.blocks import bench_markdown, read_targets, write_targets
 
-    for f in files:
-        path = Path(f)
-        try:
-            text, _ = update_blocks(path.read_text(), {"bench": bench_markdown(bench)})
-            path.write_text(text)
-        except (OSError, ValueError) as exc:
-            raise UserError(f"--readme {path}: {exc}") from None
-        print(f"bench: table rewritten in {path}")
+    write_targets(read_targets(files, ("bench",)), {"bench": bench_markdown(bench)}, "bench")
 
 
 def record_run(

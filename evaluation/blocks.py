@@ -87,13 +87,14 @@ def write_targets(texts: dict[Path, str], blocks: dict[str, str], who: str,
                   flag: str = "--readme") -> None:  # fmt: skip
     """Rewrite ``blocks`` in every file of ``texts`` (from :func:`read_targets`)."""
     from auvctl.errors import UserError
+    from auvctl.evaluation.episodes import write_text_atomic
 
     for path, text in texts.items():
         try:
             new, done = update_blocks(text, blocks)
-            path.write_text(new)
-        except (OSError, ValueError) as exc:
+        except ValueError as exc:
             raise UserError(f"{flag} {path}: {exc}") from None
+        write_text_atomic(path, new)
         print(f"{who}: {', '.join(done)} rewritten in {path}")
 
 

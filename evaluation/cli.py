@@ -274,7 +274,9 @@ def run_report_cli(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
-    texts = read_targets(args.readme, REPORT_BLOCKS)  # checked before anything is written
+    # checked before anything is written, against the blocks this folder can fill
+    names = REPORT_BLOCKS if (folder / "bench.json").exists() else REPORT_BLOCKS[:2]
+    texts = read_targets(args.readme, names)
     if args.html:
         try:
             import plotly  # noqa: F401
@@ -290,17 +292,21 @@ def run_report_cli(args: argparse.Namespace) -> int:
         import json
 
         from auvctl.evaluation.blocks import bench_markdown, headline_markdown, write_targets
+        from auvctl.evaluation.episodes import read_run_json
+        from auvctl.safeio import MIB, read_text_capped
 
-        meta = {}
-        if (folder / "run.json").exists():
-            meta = json.loads((folder / "run.json").read_text())
+        meta = read_run_json(folder / "run.json") if (folder / "run.json").exists() else {}
         blocks = {
             "headline": headline_markdown(res["summary"], meta),
             "reproduction": res["reproduction"],
         }
         bench = folder / "bench.json"
         if bench.exists():
-            blocks["bench"] = bench_markdown(json.loads(bench.read_text()))
+            try:
+                data = json.loads(read_text_capped(bench, 16 * MIB, str(bench)))
+            except ValueError:
+                raise UserError(f"{bench} is not a bench file (auvctl bench all --out)") from None
+            blocks["bench"] = bench_markdown(data)
         write_targets(texts, blocks, "report")
     return 0
 

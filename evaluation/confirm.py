@@ -67,7 +67,11 @@ def _shipped(p: Protocol) -> list[str]:
 
 def _played(out: Path) -> int:
     """Sealed episodes already in ``out`` (rows of every episodes.csv), which a run resumes."""
-    return sum(max(0, sum(1 for _ in f.open()) - 1) for f in sorted(out.rglob("episodes.csv")))
+    n = 0
+    for f in sorted(out.rglob("episodes.csv")):
+        with f.open() as fh:
+            n += max(0, sum(1 for line in fh if line.strip()) - 1)
+    return n
 
 
 def run_episodes(
@@ -281,6 +285,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{path}: {exc}") from None
     if args.workers < 0:
         raise UserError("--workers must be 0 (one per core) or more")
+    if args.plan is not None and args.readme:
+        raise UserError("--readme goes with a confirmatory run, not with --plan")
     texts = read_targets(args.readme, ("confirm",))  # checked before any episode
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan
@@ -307,6 +313,6 @@ def run(args: argparse.Namespace) -> int:
             "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
     append_history(out, p, comps, meta)
     write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
-    write_targets(texts, {"confirm": readme_markdown(p, comps, meta)}, "confirm")
+    write_targets(texts, {"confirm": readme_markdown(p, comps, meta, out)}, "confirm")
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

@@ -92,7 +92,8 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
     return "\n".join(md) + "\n"
 
 
-def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any]) -> str:
+def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
+                    out: Path = Path("results/confirm")) -> str:  # fmt: skip
     """The README's block: one line per claim (its verdict, the primary estimates), with
     the run that decided it; the full tables are in verdicts.md."""
     md = [
@@ -114,7 +115,7 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any]) -> str:
         )
         md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |")
     md += ["", "Every comparison, its power and what would decide an inconclusive one: "
-           "[results/confirm/verdicts.md](results/confirm/verdicts.md)."]  # fmt: skip
+           f"[{out.as_posix()}/verdicts.md]({out.as_posix()}/verdicts.md)."]  # fmt: skip
     return "\n".join(md) + "\n"
 
 

@@ -57,10 +57,17 @@ def replay_check(run: Path, rows: list[dict[str, Any]], rng: random.Random) -> d
     """Method -> how its rows were verified: a random sample (REPLAY_SHARE, at least
     REPLAY_MIN) re-simulated here and compared ("replayed K of N"), or "unverified: WHY"
     where the method cannot be built here as it was run.  A mismatch is a UserError."""
+    from auvctl.evaluation.fingerprint import code_fingerprint
+
     meta = _meta(run)
     by_method: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         by_method.setdefault(r["method"], []).append(r)
+    here = code_fingerprint()
+    if meta.get("code_fingerprint") != here:
+        made = meta.get("code_fingerprint")
+        why = f"unverified: made by other episode code ({made}, here {here})"
+        return dict.fromkeys(by_method, why)
     return {m: _replay_method(run, m, mrows, meta, rng) for m, mrows in by_method.items()}
 
 
@@ -199,10 +206,10 @@ def leaderboard(
         if r["run"] < n:
             by_method.setdefault(r["method"], (str(base), []))[1].append(r)
     mine: list[str] = []
-    for run in runs:
-        sub = load_episodes(run)
-        verified.update(replay_check(run, sub, rng))
-        for r in (r for r in sub if r["run"] < n):
+    ranked: dict[Path, list[dict[str, Any]]] = {}
+    for run in runs:  # every load and name check first: the replay is the slow part
+        ranked[run] = [r for r in load_episodes(run) if r["run"] < n]
+        for r in ranked[run]:
             m = r["method"]
             if m in by_method and by_method[m][0] != str(run):
                 raise UserError(
@@ -212,6 +219,8 @@ def leaderboard(
             if m not in by_method:
                 mine.append(m)
             by_method.setdefault(m, (str(run), []))[1].append(r)
+    for run, rows in ranked.items():  # the rows that are ranked are the rows replayed
+        verified.update(replay_check(run, rows, rng))
     table = [_row(m, src, rows) for m, (src, rows) in by_method.items()]
     for t in table:
         t["verified"] = verified.get(t["method"], "base")

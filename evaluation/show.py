@@ -4,7 +4,7 @@ episode again, re-simulated from its seed, as an animation.
 The method and the scenario are rebuilt from ``run.json`` (its condition, a user's current
 file, the method's options) and checked against the episode's row: the rebuilt episode's
 configuration hash must be the row's ``config_hash`` (the same method instance, weights,
-scenario and auvctl version), and the replay must end as the row ended. Frames are the
+scenario, base seed and episode code), and the replay must end as the row ended. Frames are the
 environment's ``rgb_array`` renders (:mod:`auvctl.env.render`); GIF through Pillow
 (matplotlib's own dependency), MP4 where matplotlib finds ffmpeg.
 """

@@ -169,7 +169,7 @@ def readme_markdown(out: Path) -> str:
         "tune-eval seeds): "
         + ("; ".join(got) or "none yet")
         + (f"; no complete trial yet: {', '.join(none)}" if none else "")
-        + ". Ledger: [results/tuning/](results/tuning/budget.md).\n"
+        + f". Ledger: [{out.as_posix()}/]({out.as_posix()}/budget.md).\n"
     )
 
 

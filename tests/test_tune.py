@@ -58,12 +58,15 @@ def test_the_objective_is_success_first_with_rudder_and_time_as_tie_breaks():
     assert one_episode > 1e-3 * 330
 
 
-def test_the_readme_budget_block_is_the_ledgers_table():
+def test_the_readme_budget_block_is_the_committed_ledgers(monkeypatch):
+    """The README's budget table is what `make ledger` writes from results/tuning."""
+    from auvctl.evaluation.blocks import block
     from auvctl.evaluation.tuning_ledger import readme_markdown
 
-    ledger = Path(__file__).resolve().parents[1] / "results" / "tuning"
-    md = readme_markdown(ledger)
-    assert (ledger / "budget.md").read_text() in md and "Best objective so far" in md
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)  # the block's link is relative to the clone, as make ledger writes it
+    want = readme_markdown(Path("results/tuning"))
+    assert block((root / "README.md").read_text(), "budget") == want, "run make ledger"
 
 
 def test_bad_arguments_are_one_line(tmp_path, capsys):

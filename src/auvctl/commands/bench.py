@@ -95,6 +95,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--set goes with bench train; bench {args.target} takes no settings")
     if args.readme and not args.out:
         raise UserError("--readme needs --out (the bench file its table is made from)")
+    if args.readme:  # the pages are checked before anything is measured
+        mod, _ = RECORD.split(":")
+        importlib.import_module(mod).check_pages(args.readme)
     results, texts = {}, []
     before = load_average()
     for name in names:
