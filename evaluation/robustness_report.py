@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from auvctl.evaluation import paper
+from auvctl.evaluation.episodes import read_run_json
 from auvctl.evaluation.registry import split_seed
 from auvctl.evaluation.report import _seed, load_episodes, method_colours
 from auvctl.evaluation.robustness import SWEEPS, Sweep, level_folder
@@ -92,6 +93,22 @@ def _paired(sweep: str, level: str, rows: list[dict[str, Any]]) -> list[dict[str
     return out
 
 
+def _complete(folder: Path) -> bool:
+    """Whether ``folder`` holds every episode its run.json asks for (runs x scenarios x
+    methods): a level still running, or interrupted, is left out of the report."""
+    if not (folder / "episodes.csv").exists() or not (folder / "run.json").exists():
+        return False
+    meta = read_run_json(folder / "run.json")
+    want = int(meta.get("runs", 0)) * len(meta.get("scenarios", {})) * len(meta.get("methods", []))
+    return want > 0 and len(load_episodes(folder)) >= want
+
+
+def missing_levels(out: Path, sweeps: list[Sweep]) -> list[str]:
+    """``sweep level`` of every built-in level without a complete folder under ``out``."""
+    return [f"{sw.name} {lab}" for sw in sweeps for i, lab in enumerate(sw.labels)
+            if not _complete(level_folder(out, sw, i))]  # fmt: skip
+
+
 def collect(out: Path, sweeps: list[Sweep]) -> tuple[list[dict], list[dict], dict[str, Any]]:
     """Summary rows, paired rows and the runs' settings of every level found under ``out``.
 
@@ -101,7 +118,7 @@ def collect(out: Path, sweeps: list[Sweep]) -> tuple[list[dict], list[dict], dic
     cells, paired, meta = [], [], {}
     for sw in sweeps:
         folders = {lab: level_folder(out, sw, i) for i, lab in enumerate(sw.labels)}
-        folders = {lab: f for lab, f in folders.items() if (f / "episodes.csv").exists()}
+        folders = {lab: f for lab, f in folders.items() if _complete(f)}
         if all(f.name == "nominal" and f.parent == out for f in folders.values()):
             continue  # not run: only the folder every sweep shares
         levels = {lab: load_episodes(f) for lab, f in folders.items()}
@@ -273,6 +290,15 @@ def write_robustness_report(out: Path, sweeps: list[Sweep] | None = None) -> int
         return 0
     _write(out / "robustness.csv", COLUMNS, cells)
     _write(out / "robustness_paired.csv", PAIRED_COLUMNS, paired)
-    (out / "robustness.md").write_text(_markdown(cells, paired, meta))
+    md = _markdown(cells, paired, meta)
+    gone = missing_levels(out, sweeps)
+    if gone:
+        md = md.replace(
+            "\n\n",
+            "\n\n**Not in this report** (no complete folder made by this "
+            f"code yet; `make robustness` resumes them): {', '.join(gone)}.\n\n",
+            1,
+        )
+    (out / "robustness.md").write_text(md)
     _figure(cells, sweeps, out)
     return len(cells)

@@ -95,3 +95,17 @@ def test_robustness_marks_are_holm_adjusted_within_a_sweep_and_three_valued():
     out = holm_within_sweeps(rows)
     assert [r["verdict"] for r in out] == ["better", "worse", "inconclusive", "better"]
     assert out[0]["p_holm"] == pytest.approx(0.03) and out[3]["p_holm"] == pytest.approx(0.04)
+
+
+def test_the_report_names_the_levels_it_lacks(tmp_path):
+    """A level with no complete folder (never run, or interrupted) is named, not reported."""
+    from auvctl.evaluation.robustness import SWEEPS, level_folder
+    from auvctl.evaluation.robustness_report import missing_levels
+
+    sweeps = list(SWEEPS.values())
+    every = [f"{sw.name} {lab}" for sw in sweeps for lab in sw.labels]
+    assert missing_levels(tmp_path, sweeps) == every
+    half = level_folder(tmp_path, sweeps[0], 1)
+    half.mkdir(parents=True)
+    (half / "run.json").write_text('{"runs": 2, "scenarios": {"static": {}}, "methods": ["apf"]}')
+    assert missing_levels(tmp_path, sweeps) == every  # a run.json alone is not a level
