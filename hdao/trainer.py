@@ -302,12 +302,10 @@ class PPOTrainer(TrainerBase):
         nxt = torch.from_numpy(batch["next"])
 
         def low_policy(mb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-            mean, log_std = ag.actor(b["obs"][mb])
+            mean, log_std, caps = self._low_forward(b["obs"], nxt, mb)
             logp = GaussianActor.log_prob(mean, log_std, b["act"][mb])
             pg, kl = surrogate(logp, b["logp"][mb], b["adv"][mb], cfg.clip)
-            if cfg.caps_temporal > 0.0 or cfg.caps_spatial > 0.0:
-                pg = pg + self._caps(b["obs"], mb, mean, nxt)
-            return pg, GaussianActor.entropy(log_std).mean(), kl
+            return pg + caps, GaussianActor.entropy(log_std).mean(), kl
 
         def low_value(mb: torch.Tensor) -> torch.Tensor:
             return 0.5 * ((ag.critic(b["obs"][mb]) - b["ret"][mb]) ** 2).mean()
@@ -335,23 +333,27 @@ class PPOTrainer(TrainerBase):
         stats.update({f"high_{k}": v for k, v in hs.items()})
         return stats
 
-    def _caps(
-        self, obs: torch.Tensor, mb: torch.Tensor, mean: torch.Tensor, nxt: torch.Tensor
-    ) -> torch.Tensor:
-        """CAPS smoothness terms on the low level's mean action (Mysore et al. 2021):
-        temporal, to the same environment's next decision; spatial, to a perturbed input."""
-        cfg, loss = self.cfg, torch.zeros(())
-        if cfg.caps_temporal > 0.0:
-            nx = nxt[mb]
-            ok = nx >= 0
-            if ok.any():
-                mean_next = self.agent.actor(obs[nx[ok]])[0]
-                loss = loss + cfg.caps_temporal * (mean[ok] - mean_next).norm(dim=-1).mean()
+    def _low_forward(
+        self, obs: torch.Tensor, nxt: torch.Tensor, mb: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The low level's (mean, log_std) on minibatch ``mb`` and its CAPS loss (Mysore et
+        al. 2021), which is 0 without CAPS: temporal, to the same environment's next decision;
+        spatial, to a perturbed input.  One actor pass over the minibatch, its next decisions
+        and its perturbed copy: one call instead of three, the same loss."""
+        cfg, x = self.cfg, obs[mb]
+        nx = nxt[mb]
+        ok = nx >= 0 if cfg.caps_temporal > 0.0 else torch.zeros(len(x), dtype=torch.bool)
+        parts = [x, obs[nx[ok]]]
         if cfg.caps_spatial > 0.0:
-            x = obs[mb]
-            near = self.agent.actor(x + cfg.caps_sigma * torch.randn_like(x))[0]
-            loss = loss + cfg.caps_spatial * (mean - near).norm(dim=-1).mean()
-        return loss
+            parts.append(x + cfg.caps_sigma * torch.randn_like(x))
+        means, log_std = self.agent.actor(torch.cat(parts))
+        n, k = len(x), len(x) + int(ok.sum())
+        mean, loss = means[:n], torch.zeros(())
+        if k > n:
+            loss = loss + cfg.caps_temporal * (mean[ok] - means[n:k]).norm(dim=-1).mean()
+        if cfg.caps_spatial > 0.0:
+            loss = loss + cfg.caps_spatial * (mean - means[k:]).norm(dim=-1).mean()
+        return mean, log_std[:n], loss
 
     # --------------------------------------------------------- evaluation
     def evaluate(self) -> list[dict[str, Any]]:

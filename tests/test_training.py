@@ -273,10 +273,33 @@ def test_caps_temporal_term_is_the_distance_to_the_next_decision(tmp_path):
     obs, nxt = torch.from_numpy(batch["obs"]), torch.from_numpy(batch["next"])
     mb = torch.arange(len(obs))
     with torch.no_grad():
-        mean = tr.agent.actor(obs)[0]
-        got = tr._caps(obs, mb, mean, nxt)
+        mean, log_std = tr.agent.actor(obs)
+        got_mean, got_log_std, got = tr._low_forward(obs, nxt, mb)
     ok = nxt >= 0
     assert 0 < ok.sum() < len(obs)
     ref = 2.0 * (mean[ok] - mean[nxt[ok]]).norm(dim=-1).mean()
     assert got > 0 and torch.allclose(got, ref)
+    assert torch.allclose(got_mean, mean) and torch.allclose(got_log_std, log_std)
     assert np.isfinite(tr.learn(batch)["policy_loss"])
+
+
+def test_caps_spatial_term_is_the_distance_to_a_perturbed_input(tmp_path):
+    cfg = _small(total_steps=256, caps_temporal=1.0, caps_spatial=3.0, caps_sigma=0.1)
+    tr = Trainer(cfg, tmp_path / "c", log=lambda m: None)
+    batch = tr.collect()
+    obs, nxt = torch.from_numpy(batch["obs"]), torch.from_numpy(batch["next"])
+    mb = torch.arange(5, 37)
+    with torch.no_grad():
+        torch.manual_seed(7)
+        _, _, got = tr._low_forward(obs, nxt, mb)
+        torch.manual_seed(7)
+        x = obs[mb]
+        noisy = x + 0.1 * torch.randn_like(x)
+        mean = tr.agent.actor(x)[0]
+        nx = nxt[mb]
+        ok = nx >= 0
+        ref = 1.0 * (mean[ok] - tr.agent.actor(obs[nx[ok]])[0]).norm(dim=-1).mean()
+        ref = ref + 3.0 * (mean - tr.agent.actor(noisy)[0]).norm(dim=-1).mean()
+    assert torch.allclose(got, ref)
+    no_caps = Trainer(_small(total_steps=256), tmp_path / "n", log=lambda m: None)
+    assert no_caps._low_forward(obs, nxt, mb)[2] == 0
