@@ -8,17 +8,19 @@ and retried once with the same parameters.  A trial, top to bottom:
    sampler (the first trial of every study is the method's current defaults);
 2. train with those settings on training seed ``TRIAL_SEED0 + trial number`` (never a
    shipped seed) for ``--steps`` environment steps, or ``--fraction`` of the method's own
-   training budget (the same share for every method: about equal CPU time, since the
-   shipped budgets took about equal time), optionally cut at ``--cpu-budget`` CPU seconds
-   (which grow with the machine's load: such trials do not repeat); every periodic
-   evaluation (train-eval seeds) is reported to a median pruner;
+   training budget (one share for all, or one per method, ``ppo=0.5,capf-td3=0.3``, sized
+   so that every method's trials cost about the same CPU time), optionally cut at
+   ``--cpu-budget`` CPU seconds (which grow with the machine's load: such trials do not
+   repeat); every periodic evaluation (train-eval seeds) is reported to a median pruner;
 3. score the final policy on ``--episodes`` **tune-eval** episodes per scenario (their own
    seed range, :mod:`auvctl.evaluation.seed_ranges`): objective = success % - 0.001 x mean
    total rudder variation (deg) - 0.0001 x mean mission time (s) over successful episodes,
    i.e. success first, rudder and then time only as tie-breaks (one episode of 300 is
    0.33 points; the rudder term stays below that up to 330 deg).
 
-Several methods tune round-robin (the one with the fewest counted trials goes next), so an
+A study records its trial budget (steps, CPU cut, episodes) when it is created and refuses
+to resume under another, so one study's trials are always comparable.  Several methods
+tune round-robin (the one with the fewest counted trials goes next), so an
 interrupted run leaves the budgets even.  ``--workers N`` runs N such loops at once on the
 same storage; ``--executor ray`` runs them as Ray tasks (``--ray-address`` or
 ``$RAY_ADDRESS``), which must reach the same storage (a shared file or a database URL).
@@ -34,7 +36,7 @@ import sys
 import time
 import zlib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +58,8 @@ class TuneSettings:
     methods: tuple[str, ...]
     trials: int = 24  # per method, hand-tuned history included
     steps: int | None = None  # per trial; None: fraction x the method's training budget
-    fraction: float = 1.0  # of the method's training budget, when steps is None
+    #: share of each method's training budget a trial trains, when steps is None ("*": all)
+    fraction: dict[str, float] = field(default_factory=lambda: {"*": 1.0})
     cpu_budget: float | None = None  # CPU seconds of training per trial
     episodes: int = 100  # tune-eval episodes per scenario
     seed: int = 0  # the samplers' seed
@@ -81,6 +84,51 @@ def storage_url(text: str) -> str:
         raise UserError(f"--storage {text}: not a file; give a SQLite file or a database URL")
     path.parent.mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{path.resolve()}"
+
+
+def parse_fraction(text: str) -> dict[str, float]:
+    """``--fraction``: one share for every method (``0.5``) or shares per method
+    (``ppo=0.5,hdao=0.5,capf-td3=0.3``; a bare number among them sets the rest)."""
+    out: dict[str, float] = {}
+    for part in (p.strip() for p in text.split(",") if p.strip()):
+        name, _, value = part.rpartition("=")
+        name = name.strip() or "*"
+        if name != "*" and name not in TUNABLE:
+            raise UserError(f"--fraction {part}: {name} is not tunable ({', '.join(TUNABLE)})")
+        try:
+            f = float(value)
+        except ValueError:
+            raise UserError(f"--fraction {part}: {value!r} is not a number") from None
+        if not 0 < f <= 10:
+            raise UserError(f"--fraction {part}: a share must be in (0, 10]")
+        out[name] = f
+    if not out:
+        raise UserError("--fraction: give a share (0.5) or shares per method (ppo=0.5,...)")
+    return out
+
+
+def trial_budget(s: TuneSettings, method: str) -> dict[str, Any]:
+    """What one trial of ``method`` gets: environment steps, the CPU cut (s) and the
+    tune-eval episodes per scenario."""
+    from auvctl.commands.train import trainer_module
+
+    total = trainer_module(method).default_config(method).total_steps
+    share = s.fraction.get(method, s.fraction.get("*", 1.0))
+    steps = s.steps or max(1, round(share * total))
+    return {"steps": steps, "cpu_budget": s.cpu_budget, "episodes": s.episodes}
+
+
+def _recorded_budget(study: Any, method: str) -> dict[str, Any] | None:
+    """The budget a study was created with (older studies: from their stored settings)."""
+    if "budget" in study.user_attrs:
+        return dict(study.user_attrs["budget"])
+    old = study.user_attrs.get("settings")
+    if not old:
+        return None
+    frac = old.get("fraction", 1.0)
+    frac = frac if isinstance(frac, dict) else {"*": float(frac)}
+    keep = {k: old[k] for k in ("steps", "cpu_budget", "episodes") if k in old}
+    return trial_budget(TuneSettings(methods=(method,), fraction=frac, **keep), method)
 
 
 def _sampler_seed(seed: int, method: str) -> int:
@@ -115,8 +163,19 @@ def open_study(settings: TuneSettings, method: str) -> Any:
         ),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=3),
     )
+    budget = trial_budget(settings, method)
     if method not in names:
+        study.set_user_attr("budget", budget)
         _seed_study(study, settings, FAMILY[method] or method)
+        return study
+    before = _recorded_budget(study, method)
+    if before is not None and before != budget:
+        raise UserError(
+            f"the {method} study in {settings.storage} trains {before['steps']} steps a trial "
+            f"(CPU cut {before['cpu_budget']}, {before['episodes']} episodes), this run asks "
+            f"{budget['steps']} ({budget['cpu_budget']}, {budget['episodes']}): rerun with its "
+            "--steps/--fraction/--cpu-budget/--episodes, or give another --storage"
+        )
     return study
 
 
@@ -159,9 +218,8 @@ def _train(
     sets = to_settings(FAMILY[method] or method, params)
     seed = TRIAL_SEED0 + trial.number
     mod = trainer_module(method)
-    default = mod.default_config(method)
-    steps = s.steps or max(1, round(s.fraction * default.total_steps))
-    cfg = configure(default, seed, tuple(SCENARIOS), steps, sets)
+    steps = trial_budget(s, method)["steps"]
+    cfg = configure(mod.default_config(method), seed, tuple(SCENARIOS), steps, sets)
     key = hashlib.sha256(json.dumps([cfg.as_dict(), s.cpu_budget], sort_keys=True).encode())
     out = Path(s.work) / method / f"trial-{key.hexdigest()[:12]}"
     trainer = mod.TRAINER(cfg, out, lambda m: None)
@@ -326,10 +384,10 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
                     "(default: the method's training budget)")  # fmt: skip
     sp.add_argument(
         "--fraction",
-        type=float,
-        default=1.0,
+        default="1",
         metavar="F",
-        help="without --steps: train F x the method's own training budget (1)",
+        help="without --steps: train F x the method's own training budget (1); per method: "
+        "ppo=0.5,hdao=0.5,capf-td3=0.3",
     )
     sp.add_argument(
         "--cpu-budget",
@@ -395,8 +453,7 @@ def _check(args: argparse.Namespace) -> tuple[str, ...]:
             raise UserError(f"{name} must be at least {lo}")
     if args.steps is not None and args.steps < 1:
         raise UserError("--steps must be at least 1")
-    if not 0 < args.fraction <= 10:
-        raise UserError("--fraction must be in (0, 10]")
+    parse_fraction(args.fraction)
     if args.cpu_budget is not None and not args.cpu_budget > 0:
         raise UserError("--cpu-budget must be a positive number of seconds")
     return methods
@@ -418,7 +475,8 @@ def run(args: argparse.Namespace) -> int:
         write_targets(texts, {"budget": readme_markdown(out)}, "tune")
         return 0
     s = TuneSettings(
-        methods=methods, trials=args.trials, steps=args.steps, fraction=args.fraction,
+        methods=methods, trials=args.trials, steps=args.steps,
+        fraction=parse_fraction(args.fraction),
         cpu_budget=args.cpu_budget,
         episodes=args.episodes, seed=args.seed, storage=args.storage, work=args.work,
         history=not args.no_history,

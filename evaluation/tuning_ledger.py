@@ -3,8 +3,10 @@ storage, each method's budget, its best configuration, Optuna's parameter import
 the objective over trials, written from the storage alone (so it regenerates).
 
 Files in ``DIR``: ``trials.csv`` (one row per trial and per out-of-space history entry),
-``budget.csv`` and ``budget.md`` (trials and CPU-hours per method), ``best.json`` (the
-tuned settings ``auvctl train --tuned`` reads), ``importances.csv``, ``objective.png``,
+``budget.csv`` and ``budget.md`` (trials and CPU-hours per method), ``best.json`` (each
+study's best trial), ``tuned.json`` (the settings ``auvctl train METHOD --tuned`` trains
+every trainable method with: its study's best, the ablations and ``hdao-dr`` HDAO's, none
+for ``hdao-paper``), ``importances.csv``, ``objective.png``,
 and ``study.db`` (a consistent copy of the storage, so a study resumes on another machine:
 ``auvctl tune ... --storage DIR/study.db``).
 """
@@ -62,12 +64,14 @@ def _r(v: Any) -> Any:
     return "" if v is None or (isinstance(v, float) and math.isnan(v)) else round(float(v), 4)
 
 
-def budget_row(method: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Counted trials (finished, pruned, out-of-space history) and CPU-hours of one method;
-    the history's CPU is not known, its training steps are counted instead."""
+def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) -> dict[str, Any]:
+    """Counted trials (finished, pruned, out-of-space history), the steps a trial trains and
+    the CPU of one method (in all, and per finished trial, whose mean the methods' budgets
+    are sized to match); the history's CPU is not known, its training steps are counted."""
     counted = [r for r in rows if r["state"] in ("complete", "pruned", "history")]
     hist = [r for r in counted if str(r["source"]).startswith("history")]
     cpu = sum(float(r["cpu_s"]) for r in counted if r["cpu_s"] != "")
+    done = [float(r["cpu_s"]) for r in rows if r["state"] == "complete" and r["cpu_s"] != ""]
     hist_steps = sum(int(r["steps"] or 0) for r in hist if r["state"] == "history")
     return {
         "method": method,
@@ -75,7 +79,9 @@ def budget_row(method: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "complete": sum(r["state"] == "complete" for r in rows),
         "pruned": sum(r["state"] == "pruned" for r in rows),
         "history_trials": len(hist),
+        "trial_steps": trial_steps,
         "cpu_hours": round(cpu / 3600, 2),
+        "cpu_s_per_trial": round(sum(done) / len(done)) if done else "",
         "history_steps_m": round(hist_steps / 1e6, 1),
     }
 
@@ -98,6 +104,25 @@ def best_settings(method: str, study: Any) -> dict[str, Any] | None:
     }
 
 
+def tuned_settings(best: dict[str, Any]) -> dict[str, Any]:
+    """Every trainable method's tuned training settings, from the studies' best trials:
+    a method trains with its family's (the ablations and ``hdao-dr`` with HDAO's, which
+    never touch the one component they change); ``hdao-paper`` keeps the paper's settings
+    (empty); a method whose study has no complete trial yet is null."""
+    from auvctl.evaluation.search_space import FAMILY
+
+    out: dict[str, Any] = {}
+    for method, family in FAMILY.items():
+        if family is None:
+            out[method] = {"from": None, "trial": None, "settings": {}}
+        elif best.get(family):
+            b = best[family]
+            out[method] = {"from": family, "trial": b["trial"], "settings": b["settings"]}
+        else:
+            out[method] = None
+    return out
+
+
 def importances(study: Any) -> dict[str, float]:
     """Optuna's parameter importances (PED-ANOVA: numpy only, no scikit-learn) over the
     complete trials; empty when too few trials finished to tell."""
@@ -117,6 +142,7 @@ def importances(study: Any) -> dict[str, float]:
 def write_ledger(storage: str, out: Path) -> None:
     """Write every file of the ledger into ``out`` (see the module docstring)."""
     from auvctl.errors import UserError
+    from auvctl.evaluation.tune import _recorded_budget
 
     studies = _studies(storage)
     if not studies:
@@ -126,7 +152,8 @@ def write_ledger(storage: str, out: Path) -> None:
     for method, study in studies.items():
         r = trial_rows(method, study)
         rows += r
-        budget.append(budget_row(method, r))
+        declared = _recorded_budget(study, method)
+        budget.append(budget_row(method, r, declared["steps"] if declared else ""))
         best[method] = best_settings(method, study)
         imp += [{"method": method, "param": k, "importance": round(v, 4)}
                 for k, v in importances(study).items()]  # fmt: skip
@@ -134,6 +161,8 @@ def write_ledger(storage: str, out: Path) -> None:
     _csv(out / "budget.csv", tuple(budget[0]), budget)
     _csv(out / "importances.csv", ("method", "param", "importance"), imp)
     (out / "best.json").write_text(json.dumps(best, indent=1, sort_keys=True) + "\n")
+    tuned = json.dumps(tuned_settings(best), indent=1, sort_keys=True)
+    (out / "tuned.json").write_text(tuned + "\n")
     (out / "budget.md").write_text(budget_markdown(budget))
     plot_objective(rows, out / "objective.png")
     _backup(storage, out / "study.db")
@@ -144,13 +173,17 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
     """The budget table (README, docs/tuning.md)."""
     lines = [
         "| method | counted trials | complete | pruned | hand-tuned history (of them) | "
-        "CPU-hours of the trials | history's training (M env-steps, CPU not recorded) |",
-        "|---|---|---|---|---|---|---|",
+        "env-steps a trial | CPU-hours of the trials | CPU s per finished trial | "
+        "history's training (M env-steps, CPU not recorded) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for b in budget:
+        steps = f"{int(b['trial_steps']):,}" if b["trial_steps"] != "" else "-"
+        per = b["cpu_s_per_trial"] if b["cpu_s_per_trial"] != "" else "-"
         lines.append(
             f"| {b['method']} | {b['trials']} | {b['complete']} | {b['pruned']} | "
-            f"{b['history_trials']} | {b['cpu_hours']:.2f} | {b['history_steps_m']:g} |"
+            f"{b['history_trials']} | {steps} | {b['cpu_hours']:.2f} | {per} | "
+            f"{b['history_steps_m']:g} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -39,6 +39,19 @@ def test_ablations_take_hdaos_settings_and_hdao_paper_is_untuned():
     assert ss.FAMILY["hdao-paper"] is None
 
 
+def test_every_trainable_method_gets_its_familys_tuned_settings():
+    from auvctl.commands.train import TRAINERS
+    from auvctl.evaluation.tuning_ledger import tuned_settings
+
+    best = {"hdao": {"trial": 3, "settings": {"subgoal_lead": 32.0}}, "ppo": None}
+    tuned = tuned_settings(best)
+    assert set(tuned) == set(TRAINERS)
+    for m in ("hdao", "hdao-co", "hdao-dcpa", "hdao-tcpa", "hdao-dr"):
+        assert tuned[m] == {"from": "hdao", "trial": 3, "settings": {"subgoal_lead": 32.0}}
+    assert tuned["hdao-paper"]["settings"] == {} and tuned["hdao-paper"]["from"] is None
+    assert tuned["ppo"] is None and tuned["capf-td3"] is None  # no complete trial yet
+
+
 def test_the_history_is_checked_against_the_spaces_and_counts_against_the_budget():
     from auvctl.evaluation.tuning_history import in_space_history, out_of_space_history
 
@@ -83,6 +96,28 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
         assert msg in err and "Traceback" not in err
 
 
+def test_fraction_per_method_and_a_study_keeps_its_trial_budget(tmp_path):
+    pytest.importorskip("optuna")
+    from auvctl.commands.train import trainer_module
+    from auvctl.errors import UserError
+    from auvctl.evaluation.tune import TuneSettings, open_study, parse_fraction, trial_budget
+
+    frac = parse_fraction("0.5, capf-td3=0.3")
+    assert frac == {"*": 0.5, "capf-td3": 0.3}
+    for bad in ("ppo=x", "hdao-co=0.5", "ppo=0", ","):
+        with pytest.raises(UserError, match="--fraction"):
+            parse_fraction(bad)
+    s = TuneSettings(methods=("ppo", "capf-td3"), fraction=frac, storage=str(tmp_path / "s.db"))
+    for method, share in (("ppo", 0.5), ("capf-td3", 0.3)):
+        total = trainer_module(method).default_config(method).total_steps
+        assert trial_budget(s, method)["steps"] == round(share * total)
+    assert open_study(s, "ppo").user_attrs["budget"] == trial_budget(s, "ppo")
+    open_study(s, "ppo")  # the same budget resumes
+    other = TuneSettings(methods=("ppo",), fraction={"*": 0.4}, storage=s.storage)
+    with pytest.raises(UserError, match="trains 5000000 steps a trial"):
+        open_study(other, "ppo")
+
+
 @pytest.mark.slow
 def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
     pytest.importorskip("optuna")
@@ -107,3 +142,5 @@ def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
     assert "lr_actor" in best["ppo"]["settings"]
     assert (tmp_path / "ledger" / "objective.png").stat().st_size > 0
     assert (tmp_path / "ledger" / "study.db").exists()
+    tuned = json.loads((tmp_path / "ledger" / "tuned.json").read_text())
+    assert tuned["ppo"]["settings"] == best["ppo"]["settings"] and tuned["hdao"] is None
