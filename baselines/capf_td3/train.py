@@ -71,6 +71,7 @@ class TD3Trainer(TrainerBase):
 
     def __init__(self, cfg: TD3Config, out: Path, log: Callable[[str], None] = print) -> None:
         from stable_baselines3 import TD3
+        from stable_baselines3.common.logger import Logger
         from stable_baselines3.common.noise import NormalActionNoise
         from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -110,6 +111,9 @@ class TD3Trainer(TrainerBase):
             seed=cfg.seed,
             device="cpu",
         )
+        # its own logger, writing nowhere: SB3's default makes a folder in the system's
+        # temporary directory for every training; the losses are read from it in memory
+        self.model.set_logger(Logger(folder=None, output_formats=[]))
         self.decisions = 0  # TD3 decisions (all envs), prefill included
         self.finished: list[tuple[float, int]] = []
         self.ep_return = np.zeros(cfg.n_envs)  # unscaled environment reward
