@@ -57,6 +57,12 @@ TRAIN_COLUMNS = (
 )
 
 
+#: rows of each minibatch the CAPS terms are estimated on (an unbiased estimate of the same
+#: mean; with the family's 1024-row minibatches a quarter of them, which takes the
+#: regulariser's two extra actor passes from 2 x to 0.5 x a minibatch's cost)
+CAPS_ROWS = 256
+
+
 @dataclass
 class StepResult:
     """One decision held for ``action_repeat`` environment steps, per environment."""
@@ -338,21 +344,24 @@ class PPOTrainer(TrainerBase):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The low level's (mean, log_std) on minibatch ``mb`` and its CAPS loss (Mysore et
         al. 2021), which is 0 without CAPS: temporal, to the same environment's next decision;
-        spatial, to a perturbed input.  One actor pass over the minibatch, its next decisions
-        and its perturbed copy: one call instead of three, the same loss."""
+        spatial, to a perturbed input.  The CAPS terms are estimated on the minibatch's first
+        :data:`CAPS_ROWS` rows (a uniform sample: minibatches are random), and everything
+        goes through the actor in one pass."""
         cfg, x = self.cfg, obs[mb]
-        nx = nxt[mb]
-        ok = nx >= 0 if cfg.caps_temporal > 0.0 else torch.zeros(len(x), dtype=torch.bool)
-        parts = [x, obs[nx[ok]]]
+        sub = mb[:CAPS_ROWS]
+        ok = nxt[sub] >= 0 if cfg.caps_temporal > 0.0 else torch.zeros(len(sub), dtype=torch.bool)
+        parts = [x, obs[nxt[sub][ok]]]
         if cfg.caps_spatial > 0.0:
-            parts.append(x + cfg.caps_sigma * torch.randn_like(x))
+            xs = obs[sub]
+            parts.append(xs + cfg.caps_sigma * torch.randn_like(xs))
         means, log_std = self.agent.actor(torch.cat(parts))
         n, k = len(x), len(x) + int(ok.sum())
         mean, loss = means[:n], torch.zeros(())
+        ms = mean[: len(sub)]
         if k > n:
-            loss = loss + cfg.caps_temporal * (mean[ok] - means[n:k]).norm(dim=-1).mean()
+            loss = loss + cfg.caps_temporal * (ms[ok] - means[n:k]).norm(dim=-1).mean()
         if cfg.caps_spatial > 0.0:
-            loss = loss + cfg.caps_spatial * (mean - means[k:]).norm(dim=-1).mean()
+            loss = loss + cfg.caps_spatial * (ms - means[k:]).norm(dim=-1).mean()
         return mean, log_std[:n], loss
 
     # --------------------------------------------------------- evaluation

@@ -283,7 +283,10 @@ def test_caps_temporal_term_is_the_distance_to_the_next_decision(tmp_path):
     assert np.isfinite(tr.learn(batch)["policy_loss"])
 
 
-def test_caps_spatial_term_is_the_distance_to_a_perturbed_input(tmp_path):
+def test_caps_terms_use_the_minibatchs_first_rows_and_a_perturbed_input(tmp_path, monkeypatch):
+    from auvctl.hdao import trainer
+
+    monkeypatch.setattr(trainer, "CAPS_ROWS", 16)
     cfg = _small(total_steps=256, caps_temporal=1.0, caps_spatial=3.0, caps_sigma=0.1)
     tr = Trainer(cfg, tmp_path / "c", log=lambda m: None)
     batch = tr.collect()
@@ -291,8 +294,10 @@ def test_caps_spatial_term_is_the_distance_to_a_perturbed_input(tmp_path):
     mb = torch.arange(5, 37)
     with torch.no_grad():
         torch.manual_seed(7)
-        _, _, got = tr._low_forward(obs, nxt, mb)
+        got_mean, _, got = tr._low_forward(obs, nxt, mb)
+        assert torch.allclose(got_mean, tr.agent.actor(obs[mb])[0])  # the whole minibatch
         torch.manual_seed(7)
+        mb = mb[:16]  # the CAPS terms: its first 16 rows
         x = obs[mb]
         noisy = x + 0.1 * torch.randn_like(x)
         mean = tr.agent.actor(x)[0]
