@@ -119,7 +119,7 @@ clean:
 PPO_FAMILY := ppo hdao hdao-co hdao-dcpa hdao-tcpa hdao-paper
 LEARNED   := $(PPO_FAMILY) capf-td3
 SEED_LIST ?= 0 1 2 3 4
-# hdao-dr (HDAO with domain randomisation, issue #17): three seeds shipped
+# hdao-dr (HDAO with domain randomisation): three seeds shipped
 DR_SEEDS  ?= 0 1 2
 comma := ,
 empty :=

@@ -1,4 +1,4 @@
-"""Development diagnostics of a trained HDAO policy (docs/training.md, issue #16).
+"""Development diagnostics of a trained HDAO policy (docs/research-log.md).
 
 Episodes are compare's episodes of a development base seed (777 unless ``--seed``), never
 the seeds of the committed tables (auvctl.evaluation.seed_ranges.TABLE_SEEDS).  Three reports:
