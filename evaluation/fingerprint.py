@@ -103,3 +103,27 @@ def code_fingerprint() -> str:
         h.update(key.encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
+
+
+#: the sources outside the episode code that a training runs through (the trainers and
+#: the search space that maps a trial's parameters to settings)
+TRAINING_FILES = (
+    "auvctl/training/base.py",
+    "auvctl/training/ppo.py",
+    "auvctl.baselines/capf_td3/train.py",
+    "auvctl.hdao/cli.py",
+    "auvctl.hdao/trainer.py",
+    "auvctl.evaluation/search_space.py",
+)
+
+
+def training_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the episode code (:func:`code_fingerprint`) and the
+    trainers: two tuning trials with the same value trained and were scored by the same
+    code, whatever else (reports, the command line, the tuner's bookkeeping) changed."""
+    files = dict(source_files())
+    h = hashlib.sha256(code_fingerprint().encode())
+    for key in TRAINING_FILES:
+        h.update(key.encode())
+        h.update(files[key].read_bytes())
+    return h.hexdigest()[:16]

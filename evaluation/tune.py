@@ -91,8 +91,13 @@ def parse_fraction(text: str) -> dict[str, float]:
     (``ppo=0.5,hdao=0.5,capf-td3=0.3``; a bare number among them sets the rest)."""
     out: dict[str, float] = {}
     for part in (p.strip() for p in text.split(",") if p.strip()):
-        name, _, value = part.rpartition("=")
-        name = name.strip() or "*"
+        name, eq, value = part.rpartition("=")
+        name = name.strip() if eq else "*"
+        if not name:
+            raise UserError(f"--fraction {part}: name the method before '=' (ppo=0.5)")
+        if name in out:
+            what = "the share of every method" if name == "*" else name
+            raise UserError(f"--fraction {text}: {what} given twice")
         if name != "*" and name not in TUNABLE:
             raise UserError(f"--fraction {part}: {name} is not tunable ({', '.join(TUNABLE)})")
         try:
@@ -171,12 +176,18 @@ def open_study(settings: TuneSettings, method: str) -> Any:
     before = _recorded_budget(study, method)
     if before is not None and before != budget:
         raise UserError(
-            f"the {method} study in {settings.storage} trains {before['steps']} steps a trial "
-            f"(CPU cut {before['cpu_budget']}, {before['episodes']} episodes), this run asks "
-            f"{budget['steps']} ({budget['cpu_budget']}, {budget['episodes']}): rerun with its "
-            "--steps/--fraction/--cpu-budget/--episodes, or give another --storage"
+            f"the {method} study in {settings.storage} trains {_said(before)}, this run asks "
+            f"{_said(budget)}: rerun with its --steps/--fraction/--cpu-budget/--episodes, or "
+            "give another --storage"
         )
+    if "budget" not in study.user_attrs:  # an older study: its budget written down now
+        study.set_user_attr("budget", before or budget)
     return study
+
+
+def _said(b: dict[str, Any]) -> str:
+    cut = "no CPU cut" if b["cpu_budget"] is None else f"cut at {b['cpu_budget']} CPU s"
+    return f"{b['steps']} steps a trial ({cut}, {b['episodes']} tune-eval episodes)"
 
 
 def _seed_study(study: Any, settings: TuneSettings, family: str) -> None:
@@ -210,6 +221,7 @@ def _train(
     """Train one trial (resuming its folder if a retry finds it); returns the folder, the
     environment steps reached and the training CPU seconds."""
     from auvctl.commands.train import trainer_module
+    from auvctl.evaluation.fingerprint import training_fingerprint
     from auvctl.evaluation.search_space import FAMILY, to_settings
     from auvctl.training.base import StopTraining
     from auvctl.training.runlog import configure
@@ -252,6 +264,7 @@ def _train(
         trial.set_user_attr("steps", int(trainer.env_steps))
         trial.set_user_attr("train_cpu_s", round(time.process_time() - cpu0, 1))
         trial.set_user_attr("seed", seed)
+        trial.set_user_attr("code", training_fingerprint())
     return out, int(trainer.env_steps), time.process_time() - cpu0
 
 
@@ -453,7 +466,9 @@ def _check(args: argparse.Namespace) -> tuple[str, ...]:
             raise UserError(f"{name} must be at least {lo}")
     if args.steps is not None and args.steps < 1:
         raise UserError("--steps must be at least 1")
-    parse_fraction(args.fraction)
+    extra = [m for m in parse_fraction(args.fraction) if m not in ("*", *methods)]
+    if extra:
+        raise UserError(f"--fraction gives a share to {extra[0]}, which this run does not tune")
     if args.cpu_budget is not None and not args.cpu_budget > 0:
         raise UserError("--cpu-budget must be a positive number of seconds")
     return methods

@@ -3,10 +3,10 @@ storage, each method's budget, its best configuration, Optuna's parameter import
 the objective over trials, written from the storage alone (so it regenerates).
 
 Files in ``DIR``: ``trials.csv`` (one row per trial and per out-of-space history entry),
-``budget.csv`` and ``budget.md`` (trials and CPU-hours per method), ``best.json`` (each
-study's best trial), ``tuned.json`` (the settings ``auvctl train METHOD --tuned`` trains
-every trainable method with: its study's best, the ablations and ``hdao-dr`` HDAO's, none
-for ``hdao-paper``), ``importances.csv``, ``objective.png``,
+``budget.csv`` and ``budget.md`` (trials, steps, CPU and code versions per method),
+``best.json`` (each study's best trial), ``tuned.json`` (every trainable method's tuned
+settings: its family's best, the ablations and ``hdao-dr`` HDAO's, none for
+``hdao-paper``), ``importances.csv``, ``objective.png``,
 and ``study.db`` (a consistent copy of the storage, so a study resumes on another machine:
 ``auvctl tune ... --storage DIR/study.db``).
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 TRIAL_COLUMNS = ("method", "trial", "state", "source", "objective", "success", "rud_deg",
-                 "time_s", "steps", "cpu_s", "params")  # fmt: skip
+                 "time_s", "steps", "cpu_s", "code", "params")  # fmt: skip
 
 
 def _studies(storage: str) -> dict[str, Any]:
@@ -48,7 +48,8 @@ def trial_rows(method: str, study: Any) -> list[dict[str, Any]]:
             "objective": "" if t.value is None else round(t.value, 4),
             "success": _r(a.get("success")), "rud_deg": _r(a.get("rud_deg")),
             "time_s": _r(a.get("time_s")), "steps": a.get("steps", ""),
-            "cpu_s": a.get("cpu_s", ""), "params": json.dumps(t.params, sort_keys=True),
+            "cpu_s": a.get("cpu_s", ""), "code": a.get("code", ""),
+            "params": json.dumps(t.params, sort_keys=True),
         })  # fmt: skip
     if study.user_attrs.get("settings", {}).get("history", True):
         for e in out_of_space_history(method):
@@ -72,6 +73,8 @@ def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) 
     hist = [r for r in counted if str(r["source"]).startswith("history")]
     cpu = sum(float(r["cpu_s"]) for r in counted if r["cpu_s"] != "")
     done = [float(r["cpu_s"]) for r in rows if r["state"] == "complete" and r["cpu_s"] != ""]
+    run = [r for r in counted if r["state"] != "history"]
+    codes = {r["code"] or "unrecorded" for r in run}
     hist_steps = sum(int(r["steps"] or 0) for r in hist if r["state"] == "history")
     return {
         "method": method,
@@ -82,6 +85,7 @@ def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) 
         "trial_steps": trial_steps,
         "cpu_hours": round(cpu / 3600, 2),
         "cpu_s_per_trial": round(sum(done) / len(done)) if done else "",
+        "code_versions": len(codes),
         "history_steps_m": round(hist_steps / 1e6, 1),
     }
 
@@ -142,7 +146,6 @@ def importances(study: Any) -> dict[str, float]:
 def write_ledger(storage: str, out: Path) -> None:
     """Write every file of the ledger into ``out`` (see the module docstring)."""
     from auvctl.errors import UserError
-    from auvctl.evaluation.tune import _recorded_budget
 
     studies = _studies(storage)
     if not studies:
@@ -152,8 +155,8 @@ def write_ledger(storage: str, out: Path) -> None:
     for method, study in studies.items():
         r = trial_rows(method, study)
         rows += r
-        declared = _recorded_budget(study, method)
-        budget.append(budget_row(method, r, declared["steps"] if declared else ""))
+        declared = study.user_attrs.get("budget") or {}  # older studies: written on resume
+        budget.append(budget_row(method, r, declared.get("steps", "")))
         best[method] = best_settings(method, study)
         imp += [{"method": method, "param": k, "importance": round(v, 4)}
                 for k, v in importances(study).items()]  # fmt: skip
@@ -174,8 +177,8 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
     lines = [
         "| method | counted trials | complete | pruned | hand-tuned history (of them) | "
         "env-steps a trial | CPU-hours of the trials | CPU s per finished trial | "
-        "history's training (M env-steps, CPU not recorded) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "code versions of the trials | history's training (M env-steps, CPU not recorded) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for b in budget:
         steps = f"{int(b['trial_steps']):,}" if b["trial_steps"] != "" else "-"
@@ -183,7 +186,7 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {b['method']} | {b['trials']} | {b['complete']} | {b['pruned']} | "
             f"{b['history_trials']} | {steps} | {b['cpu_hours']:.2f} | {per} | "
-            f"{b['history_steps_m']:g} |"
+            f"{b['code_versions'] or '-'} | {b['history_steps_m']:g} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -291,7 +291,9 @@ def test_caps_terms_use_the_minibatchs_first_rows_and_a_perturbed_input(tmp_path
     tr = Trainer(cfg, tmp_path / "c", log=lambda m: None)
     batch = tr.collect()
     obs, nxt = torch.from_numpy(batch["obs"]), torch.from_numpy(batch["next"])
-    mb = torch.arange(5, 37)
+    ends = torch.nonzero(nxt < 0).flatten()  # decisions without a next one in the rollout
+    rest = torch.randperm(len(obs), generator=torch.Generator().manual_seed(3))
+    mb = torch.cat([ends[:2], rest[~torch.isin(rest, ends[:2])][:30]])  # shuffled, 2 ends first
     with torch.no_grad():
         torch.manual_seed(7)
         got_mean, _, got = tr._low_forward(obs, nxt, mb)

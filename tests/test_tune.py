@@ -98,13 +98,14 @@ def test_bad_arguments_are_one_line(tmp_path, capsys):
 
 def test_fraction_per_method_and_a_study_keeps_its_trial_budget(tmp_path):
     pytest.importorskip("optuna")
+    pytest.importorskip("torch")  # the trainers' default budgets
     from auvctl.commands.train import trainer_module
     from auvctl.errors import UserError
     from auvctl.evaluation.tune import TuneSettings, open_study, parse_fraction, trial_budget
 
     frac = parse_fraction("0.5, capf-td3=0.3")
     assert frac == {"*": 0.5, "capf-td3": 0.3}
-    for bad in ("ppo=x", "hdao-co=0.5", "ppo=0", ","):
+    for bad in ("ppo=x", "hdao-co=0.5", "ppo=0", ",", "=0.5", "ppo=0.5,ppo=0.3", "0.5,0.4"):
         with pytest.raises(UserError, match="--fraction"):
             parse_fraction(bad)
     s = TuneSettings(methods=("ppo", "capf-td3"), fraction=frac, storage=str(tmp_path / "s.db"))
@@ -114,8 +115,18 @@ def test_fraction_per_method_and_a_study_keeps_its_trial_budget(tmp_path):
     assert open_study(s, "ppo").user_attrs["budget"] == trial_budget(s, "ppo")
     open_study(s, "ppo")  # the same budget resumes
     other = TuneSettings(methods=("ppo",), fraction={"*": 0.4}, storage=s.storage)
-    with pytest.raises(UserError, match="trains 5000000 steps a trial"):
+    with pytest.raises(UserError, match=r"trains 5000000 steps a trial \(no CPU cut"):
         open_study(other, "ppo")
+    # a study made before budgets were recorded: its budget from its settings, kept from now
+    import optuna
+
+    legacy = optuna.create_study(study_name="capf-td3", storage=f"sqlite:///{s.storage}")
+    legacy.set_user_attr("settings", {"steps": None, "fraction": 0.5, "cpu_budget": None,
+                                      "episodes": 100})  # fmt: skip
+    with pytest.raises(UserError, match=r"capf-td3 study .* trains 250000 steps"):
+        open_study(s, "capf-td3")  # asks 0.3 of its budget
+    half = TuneSettings(methods=("capf-td3",), fraction={"*": 0.5}, storage=s.storage)
+    assert open_study(half, "capf-td3").user_attrs["budget"]["steps"] == 250_000
 
 
 @pytest.mark.slow
@@ -142,5 +153,6 @@ def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
     assert "lr_actor" in best["ppo"]["settings"]
     assert (tmp_path / "ledger" / "objective.png").stat().st_size > 0
     assert (tmp_path / "ledger" / "study.db").exists()
+    assert "| 1 |" in (tmp_path / "ledger" / "budget.md").read_text().split("\n")[2]  # one code
     tuned = json.loads((tmp_path / "ledger" / "tuned.json").read_text())
     assert tuned["ppo"]["settings"] == best["ppo"]["settings"] and tuned["hdao"] is None
