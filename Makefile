@@ -39,10 +39,10 @@ lint: setup
 # the tests run on every core (pytest-xdist; PYTEST_WORKERS=1 runs them in one process)
 PYTEST_WORKERS ?= auto
 test: setup lint
-	$(VENV)/bin/pytest -n $(PYTEST_WORKERS)
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) --dist worksteal
 
 test-all: setup lint
-	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) -m "slow or not slow"
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) --dist worksteal -m "slow or not slow"
 
 docs: setup
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from auvctl.baselines.capf_td3.guidance import CAPFGuidance
 from auvctl.baselines.capf_td3.wrapper import CAPFTD3Env
@@ -109,6 +110,7 @@ def test_td3_resume_refuses_another_configuration(tmp_path):
         other.load()
 
 
+@pytest.mark.slow  # 45 s; the fast suite keeps the trainer's round trip and resume
 def test_a_short_td3_training_improves_on_a_trivial_task(tmp_path):
     """No obstacles, and the C-APF's cruise speed set too low (0.6 m/s) to reach a goal
     20-25 m away in the 30 s allowed: TD3's speed correction (+0.9 m/s at most) must learn

@@ -141,6 +141,7 @@ def test_demo_writes_files(tmp_path, capsys):
         assert (tmp_path / f).stat().st_size > 0
 
 
+@pytest.mark.slow  # 18 s of training; make bench writes the same figures into results/bench.json
 def test_bench_train_json():
     p = _run("bench", "train", "--json", "--quick")
     assert p.returncode == 0, p.stderr
