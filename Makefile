@@ -135,12 +135,12 @@ weights: setup
 	$(VENV)/bin/auvctl ship hdao-dr $(foreach s,$(DR_SEEDS),runs/train/hdao-dr-seed$(s))
 
 # Equal-budget tuning (docs/tuning.md): the same counted trials for every tuned method, each
-# trial training half the method's own budget (ppo, hdao 5 M steps, capf-td3 250 k: about
-# the same CPU time each), round-robin, on the tune-eval seeds; resumes
+# trial sized to about the same CPU time (ppo 6 M env-steps, hdao 5 M, capf-td3 100 k; the
+# shares of their training budgets below), round-robin, on the tune-eval seeds; resumes
 # from TUNE_STORAGE (a study interrupted anywhere continues; results/tuning/study.db is the
 # committed copy a fresh clone resumes from).  Then the ledger in results/tuning.
 TUNE_TRIALS  ?= 24
-TUNE_FRACTION ?= 0.5
+TUNE_FRACTION ?= ppo=0.6,hdao=0.5,capf-td3=0.2
 TUNE_STORAGE ?= runs/tune/study.db
 tune: setup
 	@test -f $(TUNE_STORAGE) || ! test -f results/tuning/study.db || \

@@ -8,7 +8,7 @@ and retried once with the same parameters.  A trial, top to bottom:
    sampler (the first trial of every study is the method's current defaults);
 2. train with those settings on training seed ``TRIAL_SEED0 + trial number`` (never a
    shipped seed) for ``--steps`` environment steps, or ``--fraction`` of the method's own
-   training budget (one share for all, or one per method, ``ppo=0.5,capf-td3=0.3``, sized
+   training budget (one share for all, or one per method, ``ppo=0.6,capf-td3=0.2``, sized
    so that every method's trials cost about the same CPU time), optionally cut at
    ``--cpu-budget`` CPU seconds (which grow with the machine's load: such trials do not
    repeat); every periodic evaluation (train-eval seeds) is reported to a median pruner;
@@ -88,7 +88,7 @@ def storage_url(text: str) -> str:
 
 def parse_fraction(text: str) -> dict[str, float]:
     """``--fraction``: one share for every method (``0.5``) or shares per method
-    (``ppo=0.5,hdao=0.5,capf-td3=0.3``; a bare number among them sets the rest)."""
+    (``ppo=0.6,hdao=0.5,capf-td3=0.2``; a bare number among them sets the rest)."""
     out: dict[str, float] = {}
     for part in (p.strip() for p in text.split(",") if p.strip()):
         name, eq, value = part.rpartition("=")
@@ -400,7 +400,7 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         default="1",
         metavar="F",
         help="without --steps: train F x the method's own training budget (1); per method: "
-        "ppo=0.5,hdao=0.5,capf-td3=0.3",
+        "ppo=0.6,hdao=0.5,capf-td3=0.2",
     )
     sp.add_argument(
         "--cpu-budget",
