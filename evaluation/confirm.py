@@ -74,6 +74,18 @@ def _played(out: Path) -> int:
     return n
 
 
+def episode_hours(out: Path) -> float:
+    """CPU-hours of the sealed episodes in ``out``: the sum of their wall times
+    (``timing.csv``; every run that played some of them counts), the protocol's cost."""
+    import csv
+
+    total = 0.0
+    for f in sorted(out.rglob("timing.csv")):
+        with f.open(newline="") as fh:
+            total += sum(float(r["episode_wall_s"] or 0.0) for r in csv.DictReader(fh))
+    return total / 3600.0
+
+
 def run_episodes(
     p: Protocol, seed: int, out: Path, models: Path, workers: int, progress: bool,
     log: Callable[[str], None],
@@ -273,6 +285,7 @@ def run(args: argparse.Namespace) -> int:
         write_outputs,
     )
     from auvctl.evaluation.protocol import PROTOCOL_FILE, load_protocol, sealed_inputs
+    from auvctl.evaluation.reproducibility import platform_line
     from auvctl.training.models import models_dir
 
     models = Path(args.models) if args.models else models_dir()
@@ -310,7 +323,9 @@ def run(args: argparse.Namespace) -> int:
     sec = secondary(p, rows["nominal"])
     meta = {**inputs, "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "episodes": p.episodes, "heldout_episodes": p.heldout_episodes,
-            "wall_s": round(time.time() - t0, 1), "methods": plan}  # fmt: skip
+            "wall_s": round(time.time() - t0, 1), "methods": plan,
+            "episode_cpu_s": round(3600 * episode_hours(out), 1),
+            "platform": platform_line()}  # fmt: skip
     append_history(out, p, comps, meta)
     write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
     write_targets(texts, {"confirm": readme_markdown(p, comps, meta, out)}, "confirm")

@@ -56,7 +56,13 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
         f"weights `{meta['weights_digest'][:12]}`, protocol `{meta['protocol_digest'][:12]}`), "
         f"{meta['episodes']} episodes per scenario ({meta['heldout_episodes']} per held-out "
         f"condition), alpha = {p.alpha}, Holm within each family. Primary: across training "
-        "seeds (every seed's policy; RMPC and APF with their episode-level variance).",
+        "seeds (every seed's policy; RMPC and APF with their episode-level variance)."
+        + (
+            f" The sealed episodes took {meta['episode_cpu_s'] / 3600:.1f} CPU-hours (the sum of "
+            f"their wall times) on {meta['platform']}."
+            if "episode_cpu_s" in meta
+            else ""
+        ),
         "",
         "| id | claim | verdict | evidence (primary, across seeds) |",
         "|---|---|---|---|",
@@ -114,6 +120,11 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
             for c in cs
         )
         md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |")
+    if "episode_cpu_s" in meta:
+        hours = meta["episode_cpu_s"] / 3600
+        md += ["", f"The sealed episodes took {hours:.1f} CPU-hours (the sum of their wall "
+               "times, every run of the history that played some) on "
+               f"{meta['platform']}."]  # fmt: skip
     md += ["", "Every comparison, its power and what would decide an inconclusive one: "
            f"[{out.as_posix()}/verdicts.md]({out.as_posix()}/verdicts.md)."]  # fmt: skip
     return "\n".join(md) + "\n"

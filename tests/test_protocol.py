@@ -224,6 +224,7 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     assert len(rows) == 1 + 1 + 2  # T1, and T2 in two conditions
     md = (out / "verdicts.md").read_text()
     assert "| T1 |" in md and "Holm" in md and "Every run of the protocol" in md
+    assert meta["episode_cpu_s"] > 0 and "CPU-hours" in md and meta["platform"] in md
     assert main(args) == 0  # a second look: resumes (nothing to run) and is recorded
     hist = [json.loads(ln) for ln in (out / "history.jsonl").read_text().splitlines()]
     assert [bool(h.get("started")) for h in hist] == [True, False, True, False]
