@@ -85,11 +85,15 @@ def read_targets(files: list[str], names: tuple[str, ...], flag: str = "--readme
 
 def write_targets(texts: dict[Path, str], blocks: dict[str, str], who: str,
                   flag: str = "--readme") -> None:  # fmt: skip
-    """Rewrite ``blocks`` in every file of ``texts`` (from :func:`read_targets`)."""
+    """Rewrite ``blocks`` in every file of ``texts`` (from :func:`read_targets`), in the
+    file as it is now: edits made to it while a long run worked are kept."""
     from auvctl.errors import UserError
     from auvctl.evaluation.episodes import write_text_atomic
+    from auvctl.safeio import MIB, read_text_capped
 
     for path, text in texts.items():
+        if path.exists():
+            text = read_text_capped(path, 16 * MIB, f"{flag} {path}")
         try:
             new, done = update_blocks(text, blocks)
         except ValueError as exc:

@@ -79,6 +79,18 @@ def test_update_blocks_replaces_only_what_is_marked():
         update_blocks(f"{start}\nno end", {"headline": "x"})
 
 
+def test_a_long_run_keeps_edits_made_to_its_page_meanwhile(tmp_path, capsys):
+    from auvctl.evaluation.blocks import read_targets, write_targets
+
+    start, end = MARKERS["confirm"]
+    page = tmp_path / "README.md"
+    page.write_text(f"intro\n{start}\nold\n{end}\n")
+    texts = read_targets([str(page)], ("confirm",))  # checked before the run's work
+    page.write_text(f"intro, edited meanwhile\n{start}\nold\n{end}\n")
+    write_targets(texts, {"confirm": "new\n"}, "confirm")
+    assert page.read_text() == f"intro, edited meanwhile\n{start}\nnew\n{end}\n"
+
+
 def test_headline_markdown_rounds_and_marks_missing_cells():
     summary = [
         {"method": "hdao", "scenario": "static", "avoid_pct": 99.0, "rud_tv_deg_mean": 105.6},
