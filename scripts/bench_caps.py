@@ -10,15 +10,11 @@ updates (collection and learning), as ``auvctl bench train`` counts them.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
-import tempfile
-import time
-from pathlib import Path
 
 import torch
 
-from auvctl.hdao.config import METHOD_CONFIGS
+from auvctl.hdao.bench import _bench_ppo_family
 from auvctl.hdao.trainer import Trainer
 
 AFTER = Trainer._low_forward
@@ -43,25 +39,11 @@ def before(self, obs, nxt, mb):
 
 
 def rate(method: str, forward, updates: int, caps: bool) -> tuple[float, float]:
-    """(env-steps/s with updates, s per update) of ``updates`` rollouts and updates."""
+    """(env-steps/s with updates, s per update), measured as ``auvctl bench train`` does."""
     Trainer._low_forward = forward
-    cfg = dataclasses.replace(METHOD_CONFIGS[method], eval_every=10**9, checkpoint_every=10**9)
-    if not caps:
-        cfg = dataclasses.replace(cfg, caps_temporal=0.0, caps_spatial=0.0)
-    with tempfile.TemporaryDirectory() as tmp:
-        tr = Trainer(cfg, Path(tmp), log=lambda m: None)
-        tr.collect()  # warm-up
-        collect = learn = 0.0
-        steps = 0
-        for _ in range(updates):
-            t0, s0 = time.perf_counter(), tr.step
-            batch = tr.collect()
-            t1 = time.perf_counter()
-            tr.learn(batch)
-            collect, learn = collect + t1 - t0, learn + time.perf_counter() - t1
-            steps += tr.step - s0
-        tr.close()
-    return steps / (collect + learn), learn / updates
+    off = None if caps else {"caps_temporal": 0.0, "caps_spatial": 0.0}
+    r = _bench_ppo_family(method, updates, off)
+    return r["env_steps_per_s"], r["update_s"]
 
 
 def main() -> None:
