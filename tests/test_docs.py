@@ -24,8 +24,10 @@ PAGES = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob
 #: what a user's clone cannot resolve: tracker numbers, folders beside the clone, the
 #: machine the project was built on
 FORBIDDEN = re.compile(
-    r"issue #?\d|#1\d\b|\.\./shared|this machine|this workplace|session \d", re.IGNORECASE
-)
+    r"issue #?\d|#1\d\b|\.\./shared|this\s+machine|this\s+workplace|session \d|"
+    r"machines?\s+this\s+project\s+runs\s+on",
+    re.IGNORECASE,
+)  # \s+: a phrase broken across lines counts too
 
 
 def _summary() -> list[dict]:
