@@ -146,6 +146,7 @@ def decide(
 ) -> list[Any]:
     """Every comparison of every hypothesis, Holm-adjusted, with its verdict."""
     import dataclasses
+    from collections import Counter
 
     from auvctl.evaluation import confirm_stats as cs
 
@@ -172,6 +173,7 @@ def decide(
                     **r,
                 ))  # fmt: skip
     comps = cs.adjust(comps, p.alpha)
+    family_size = Counter(c.family for c in comps)
     out = []
     for c in comps:
         if c.verdict == "inconclusive" and c.se != c.se:
@@ -182,9 +184,9 @@ def decide(
             a = cs.scores(rows, plan[h.a], h.scenarios, h.metric, h.a in p.seeded)
             b = (cs.scores(rows, plan[c.b], h.scenarios, h.metric, c.b in p.seeded)
                  if h.b else None)  # fmt: skip
-            c = dataclasses.replace(
-                c, decide=cs.what_decides(a, b, c.delta, c.margin, p.alpha, p.power_target)
-            )
+            need = cs.what_decides(a, b, c.delta, c.margin, p.alpha, p.power_target,
+                                   kind=c.kind, family_size=family_size[c.family])  # fmt: skip
+            c = dataclasses.replace(c, decide=need)
         out.append(c)
     return out
 
@@ -268,6 +270,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         help="also rewrite FILE's confirm block (the verdicts) between its markers; repeatable",
     )
     sp.add_argument(
+        "--why",
+        default="",
+        metavar="TEXT",
+        help="one line on why this run is made, kept in its history lines (for example a "
+        "rerun that only re-renders decided episodes)",
+    )
+    sp.add_argument(
         "--plan",
         metavar="PILOT",
         default=None,
@@ -300,6 +309,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--workers must be 0 (one per core) or more")
     if args.plan is not None and args.readme:
         raise UserError("--readme goes with a confirmatory run, not with --plan")
+    if any(ch in args.why for ch in "|\r\n") or len(args.why) > 300:
+        raise UserError("--why: one line of at most 300 characters, without '|'")
     texts = read_targets(args.readme, ("confirm",))  # checked before any episode
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan
@@ -310,7 +321,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     t0 = time.time()
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    record_start({**inputs, "out": out, "date": now, "episodes": p.episodes}, _played(out))
+    record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why},
+                 _played(out))  # fmt: skip
     run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)
     plan = plan_methods(p, models)
     names = [n for v in plan.values() for n in v] + _shipped(p)
@@ -325,7 +337,7 @@ def run(args: argparse.Namespace) -> int:
             "episodes": p.episodes, "heldout_episodes": p.heldout_episodes,
             "wall_s": round(time.time() - t0, 1), "methods": plan,
             "episode_cpu_s": round(3600 * episode_hours(out), 1),
-            "platform": platform_line()}  # fmt: skip
+            "platform": platform_line(), "why": args.why}  # fmt: skip
     append_history(out, p, comps, meta)
     write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
     write_targets(texts, {"confirm": readme_markdown(p, comps, meta, out)}, "confirm")

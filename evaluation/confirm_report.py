@@ -181,6 +181,8 @@ def _history_line(meta: dict[str, Any], **extra: Any) -> None:
         "code_fingerprint": meta["code_fingerprint"], "weights_digest": meta["weights_digest"],
         "protocol_digest": meta["protocol_digest"], "episodes": meta["episodes"], **extra,
     }  # fmt: skip
+    if meta.get("why"):
+        line["why"] = meta["why"]
     out.mkdir(parents=True, exist_ok=True)
     with (out / "history.jsonl").open("a") as fh:
         fh.write(json.dumps(line, sort_keys=True) + "\n")
@@ -211,11 +213,12 @@ def history(out: Path) -> list[dict[str, Any]]:
 
 
 def _note(r: dict[str, Any]) -> str:
+    why = f" (why: {r['why']})" if r.get("why") else ""
     if r.get("aborted"):
         return f" aborted: {r['aborted']}"
     if r.get("started"):
-        return f" started (resuming {r.get('resumed_episodes', 0)} sealed episodes)"
-    return ""
+        return f" started (resuming {r.get('resumed_episodes', 0)} sealed episodes){why}"
+    return why
 
 
 def history_markdown(out: Path) -> str:

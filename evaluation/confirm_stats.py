@@ -234,20 +234,33 @@ def claim_verdict(words: list[str]) -> str:
 
 
 def what_decides(a: Scores, b: Scores | None, delta: float, margin: float,
-                 alpha: float, target: float, n_mult: float = 1.0) -> str:  # fmt: skip
+                 alpha: float, target: float, n_mult: float = 1.0,
+                 kind: str = "superiority", family_size: int = 1) -> str:  # fmt: skip
     """For an inconclusive comparison: the training seeds per learned method, or the
     episodes per scenario, that would give ``target`` power, assuming the true difference
-    equals the estimate (at least half the margin)."""
-    effect = max(abs(delta), 0.5 * margin)
+    equals the estimate.
+
+    The effect is the estimate's distance from the test's null boundary (the estimate for
+    superiority; the estimate plus the margin for non-inferiority and at-least), at least
+    half the margin. The level is ``alpha / family_size``, Holm's strictest step, so the
+    answer never promises a decision that the correction would withhold."""
+    dist = delta if kind == "superiority" else delta + margin
+    effect = max(abs(dist), 0.5 * margin)
+    level = alpha / max(family_size, 1)
     seeded = a.seeded or (b is not None and b.seeded)
     k_now = max(a.pooled.size, b.pooled.size if b is not None else 1)
     n_now = round(a.n * n_mult)
+    now = power_at(effect, *_scaled(a, b, k_now, n_mult), level)
+    if now >= target:  # the design suffices: the estimate fell short of its test by chance
+        where = (f"{k_now} training seeds per learned method at {n_now} episodes per scenario"
+                 if seeded else f"{n_now} episodes per scenario")  # fmt: skip
+        return f"{where}, as here ({now:.0%} power at this estimate)"
     if seeded:
-        for k in range(k_now, MAX_SEEDS + 1):
-            if power_at(effect, *_scaled(a, b, k, n_mult), alpha) >= target:
+        for k in range(k_now + 1, MAX_SEEDS + 1):
+            if power_at(effect, *_scaled(a, b, k, n_mult), level) >= target:
                 return f"{k} training seeds per learned method at {n_now} episodes per scenario"
-    for mult in np.geomspace(n_mult, MAX_EPISODES / max(a.n, 1), 60):
-        if power_at(effect, *_scaled(a, b, k_now, float(mult)), alpha) >= target:
+    for mult in np.geomspace(n_mult, MAX_EPISODES / max(a.n, 1), 60)[1:]:
+        if power_at(effect, *_scaled(a, b, k_now, float(mult)), level) >= target:
             return f"{math.ceil(a.n * mult)} episodes per scenario at {k_now} seeds"
     return (f"not within {MAX_SEEDS} seeds or {MAX_EPISODES} episodes per scenario "
             f"(effect {effect:.3g})")  # fmt: skip

@@ -123,6 +123,23 @@ def test_three_valued_verdicts():
     assert cs.claim_verdict(["supported", "refuted"]) == "refuted"
 
 
+def _seeds_needed(text: str) -> int:
+    return int(text.split(" training seeds")[0].split()[-1])
+
+
+def test_what_decides_measures_from_the_null_boundary_at_the_holm_level():
+    """An at-least claim 1.9 points below 100 % with a 1-point margin is 0.9 points from its
+    boundary, not 1.9; and Holm's correction over a family asks for more seeds."""
+    a = _scores([0.972, 0.99, 0.975, 0.988, 0.98])
+    delta = float(np.mean(a.pooled)) - 1.0
+    assert delta == pytest.approx(-0.019)
+    by_estimate = cs.what_decides(a, None, delta, 0.01, 0.05, 0.8)  # as if superiority
+    at_least = cs.what_decides(a, None, delta, 0.01, 0.05, 0.8, kind="at-least")
+    assert "as here" in by_estimate and "as here" not in at_least
+    family = cs.what_decides(a, None, delta, 0.01, 0.05, 0.8, kind="at-least", family_size=7)
+    assert _seeds_needed(family) > _seeds_needed(at_least) > 5
+
+
 def test_holm_is_statsmodels_and_adjusts_within_a_family_only():
     comps = [cs.Comparison(f"h{i}", fam, "superiority", "success", "a", "b", "nominal",
                            delta=0.0, se=1.0, df=10.0, ci=(0.0, 0.0), margin=0.01,
@@ -268,3 +285,19 @@ def test_a_run_is_in_the_history_before_its_first_sealed_episode(tmp_path):
     (line,) = history(tmp_path)
     assert line["started"] and line["resumed_episodes"] == 7 and line["verdicts"] == {}
     assert "started (resuming 7 sealed episodes)" in history_markdown(tmp_path)
+
+
+def test_a_run_says_why_it_was_made_and_the_reason_is_one_line(tmp_path, capsys):
+    from auvctl.cli import main
+    from auvctl.evaluation.confirm_report import history, history_markdown, record_start
+
+    meta = {"out": tmp_path, "date": "2026-01-01T00:00:00Z", "seed": 2**59 + 1,
+            "code_fingerprint": "c", "weights_digest": "w" * 64, "protocol_digest": "p",
+            "episodes": 3, "why": "re-render the advice"}  # fmt: skip
+    record_start(meta, 7)
+    assert history(tmp_path)[0]["why"] == "re-render the advice"
+    assert "(why: re-render the advice)" in history_markdown(tmp_path)
+    out = tmp_path / "o"
+    assert main(["confirm", "--out", str(out), "--why", "a | b"]) == 2
+    err = capsys.readouterr().err
+    assert "--why" in err and "Traceback" not in err and not out.exists()
