@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import assert_user_error
+from conftest import assert_user_error, assert_user_error_here
 
 from auvctl.cli import main
 from auvctl.commands.simulate import COLUMNS
@@ -168,7 +168,7 @@ SIM = ["simulate", "--thrust", "3", "--rudder", "0", "--stern", "0", "--duration
 )
 def test_simulate_refuses_implausible_values(tmp_path, args, match):
     out = tmp_path / "x.csv"
-    assert_user_error([*SIM, *args, "--out", str(out)], tmp_path, match=match)
+    assert_user_error_here([*SIM, *args, "--out", str(out)], tmp_path, match=match)
     assert not out.exists()
 
 
@@ -182,8 +182,8 @@ def test_simulate_refuses_implausible_values(tmp_path, args, match):
 )
 def test_compare_checks_every_argument_before_writing(tmp_path, args, match):
     out = tmp_path / "never"
-    assert_user_error(["compare", "--methods", "apf", *args, "--out", str(out)], tmp_path,
-                      match=match)  # fmt: skip
+    assert_user_error_here(["compare", "--methods", "apf", *args, "--out", str(out)], tmp_path,
+                           match=match)  # fmt: skip
     assert not out.exists()
 
 
@@ -207,7 +207,7 @@ def test_compare_passes_method_options(tmp_path):
     import json as js
 
     out = tmp_path / "o"
-    base = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
+    base = ["compare", "--workers", "1", "--methods", "apf", "--scenarios", "static", "--runs", "1",
             "--trajectories", "0", "--no-progress"]  # fmt: skip
     assert main([*base, "--method-option", "apf.k_rep=9.5", "--out", str(out)]) == 0
     meta = js.loads((out / "run.json").read_text())

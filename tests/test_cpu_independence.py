@@ -89,8 +89,10 @@ def _assert_dispatch_independent(tmp_path: Path, methods: str, runs: int) -> Non
     assert len(ref.read_text().splitlines()) == 1 + n_methods * 3 * runs
 
 
+@pytest.mark.long
 def test_episodes_are_byte_identical_under_other_simd_kernels(tmp_path):
-    _assert_dispatch_independent(tmp_path, METHODS, runs=2)
+    """One episode per method and scenario (the slow test below plays ten of every method)."""
+    _assert_dispatch_independent(tmp_path, METHODS, runs=1)
 
 
 @pytest.mark.slow

@@ -65,6 +65,7 @@ def test_small_compare_writes_every_file(tmp_path):
     assert "APF" in (tmp_path / "a" / "table_all.tex").read_text()
 
 
+@pytest.mark.long
 def test_same_seed_byte_identical_and_workers_do_not_matter(tmp_path):
     _compare(tmp_path / "w1", workers=1)
     _compare(tmp_path / "w2", workers=2)
@@ -272,6 +273,7 @@ def test_report_regenerates_from_episodes(tmp_path):
     assert (out / "fig4_radar.png").exists() and (out / "report.md").exists()
 
 
+@pytest.mark.long
 def test_ray_executor_matches_process_pool(tmp_path):
     pytest.importorskip("ray")
     import ray
@@ -390,7 +392,7 @@ def test_report_html_3d_view(tmp_path):
 
     out = tmp_path / "h"
     assert main(["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
-                 "--no-progress", "--out", str(out)]) == 0  # fmt: skip
+                 "--workers", "1", "--no-progress", "--out", str(out)]) == 0  # fmt: skip
     assert main(["report", str(out), "--html"]) == 0
     html = (out / "trajectories_3d.html").read_text()
     assert "plotly" in html and "APF" in html

@@ -212,6 +212,7 @@ def test_hdao_controller_reproduces_the_trainer(tmp_path):
         state.need |= over
 
 
+@pytest.mark.long
 def test_a_short_hierarchical_training_improves_on_an_easy_task(tmp_path):
     cfg = TrainConfig(
         scenarios=("static",),

@@ -27,7 +27,7 @@ TESTS = Path(__file__).parent
 
 def _settings(out, runs=2, **kw):
     return CompareSettings(["static"], ["apf"], runs=runs, out=out, progress=False,
-                           trajectory_runs=0, **kw)  # fmt: skip
+                           trajectory_runs=0, **{"workers": 1, **kw})  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from auvctl.evaluation.report import load_episodes, write_report
 
 
 def _compare(out, runs=3):
-    s = CompareSettings(["static"], ["apf"], runs=runs, out=out, progress=False)
+    s = CompareSettings(["static"], ["apf"], runs=runs, out=out, workers=1, progress=False)
     run_compare(s, log=lambda m: None)
     return out / "episodes.csv"
 
@@ -40,7 +40,7 @@ def test_an_edited_row_is_dropped_by_report_and_rerun_by_compare(tmp_path, refer
     err = capsys.readouterr().err
     assert len(rows) == 2 and "line 2: checksum does not match (edited or corrupted)" in err
     log = []
-    run_compare(CompareSettings(["static"], ["apf"], runs=3, out=tmp_path / "run",
+    run_compare(CompareSettings(["static"], ["apf"], runs=3, out=tmp_path / "run", workers=1,
                                 progress=False), log=log.append)  # fmt: skip
     assert any("checksum does not match" in m for m in log)
     assert ep.read_bytes() == reference  # the edited episode was run again

@@ -11,7 +11,7 @@ from auvctl.cli import main
 def _compare(out, methods, seed=5, runs=2):
     args = ["compare", "--methods", methods, "--scenarios", "static", "--runs", str(runs),
             "--seed", str(seed), "--trajectories", "0", "--no-progress"]  # fmt: skip
-    args += ["--out", str(out)]
+    args += ["--workers", "1", "--out", str(out)]
     assert main(args) == 0
 
 
@@ -32,6 +32,7 @@ def test_a_submission_is_ranked_and_tested(tmp_path, monkeypatch):
     assert "| seeker | APF | 2 |" in md  # the paired test of the submission
 
 
+@pytest.mark.long
 def test_other_episodes_are_refused(tmp_path):
     base, other = tmp_path / "base", tmp_path / "other"
     _compare(base, "apf")
@@ -41,6 +42,7 @@ def test_other_episodes_are_refused(tmp_path):
                       match="not a compare folder")  # fmt: skip
 
 
+@pytest.mark.long
 def test_a_shorter_run_is_ranked_on_the_same_prefix_of_the_base(tmp_path, monkeypatch):
     """Runs 0..N-1 are the same episodes whatever --runs is: a run of fewer runs per
     scenario joins on the base's first N; one of more is refused."""

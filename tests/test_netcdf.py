@@ -225,7 +225,7 @@ def test_compare_runs_in_a_users_current_file(tmp_path):
     f = tmp_path / "mine.nc"
     f.write_bytes(scs_sample_path().read_bytes())
     out = tmp_path / "o"
-    base = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "2",
+    base = ["compare", "--workers", "1", "--methods", "apf", "--scenarios", "static", "--runs", "2",
             "--trajectories", "0", "--no-progress"]  # fmt: skip
     assert main([*base, "--current", str(f), "--out", str(out)]) == 0
     meta = json.loads((out / "run.json").read_text())

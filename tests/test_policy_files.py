@@ -132,7 +132,7 @@ def test_compare_reports_a_refused_policy_and_runs_the_rest(tmp_path):
 
     bad = _variant(tmp_path, meta=lambda m: m["config"].update(env={"obstacles": {}}))
     lines = []
-    s = CompareSettings(["static"], ["ppo", "apf"], runs=1, out=tmp_path / "out",
+    s = CompareSettings(["static"], ["ppo", "apf"], runs=1, out=tmp_path / "out", workers=1,
                         progress=False, method_options={"ppo": {"weights": str(bad)}})  # fmt: skip
     res = run_compare(s, log=lines.append)
     assert "ppo" in res["unavailable"] and any("may not change" in ln for ln in lines)

@@ -31,6 +31,7 @@ def _copy_inputs(src: Path, dst: Path) -> None:
         shutil.copytree(src / "trajectories", dst / "trajectories")
 
 
+@pytest.mark.long
 def test_report_regenerates_the_committed_results(tmp_path):
     """`auvctl report results/` from the committed episodes.csv gives the committed tables."""
     assert (RESULTS / "episodes.csv").exists(), "results/ is not committed (make results)"
@@ -93,7 +94,7 @@ def test_claims_are_decided_by_paired_tests():
 
 
 def test_expect_says_whether_episodes_were_reproduced(tmp_path):
-    s = CompareSettings(["static"], ["apf"], runs=2, out=tmp_path / "a", progress=False)
+    s = CompareSettings(["static"], ["apf"], runs=2, out=tmp_path / "a", workers=1, progress=False)
     run_compare(s, log=lambda m: None)
     got, ref = tmp_path / "a" / "episodes.csv", tmp_path / "ref.csv"
     shutil.copy(got, ref)
@@ -122,7 +123,7 @@ def test_expect_says_whether_episodes_were_reproduced(tmp_path):
 def test_expect_strict_exits_1_on_a_mismatch(tmp_path, capsys):
     from auvctl.cli import main
 
-    args = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
+    args = ["compare", "--workers", "1", "--methods", "apf", "--scenarios", "static", "--runs", "1",
             "--no-progress", "--out", str(tmp_path / "a")]  # fmt: skip
     ref = tmp_path / "ref.csv"
     # a missing reference is a mistake, said before any episode runs
@@ -144,7 +145,7 @@ def test_held_out_condition_changes_the_worlds(tmp_path):
     from auvctl.cli import main
 
     out = tmp_path / "h"
-    args = ["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1"]
+    args = ["compare", "--workers", "1", "--methods", "apf", "--scenarios", "static", "--runs", "1"]
     assert main([*args, "--condition", "more-obstacles", "--seed", "9001", "--out", str(out),
                  "--no-progress"]) == 0  # fmt: skip
     meta = json.loads((out / "run.json").read_text())

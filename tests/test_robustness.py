@@ -45,6 +45,7 @@ def test_custom_sweeps_parse_and_check_their_values():
         parse_sweep("faults.delay")
 
 
+@pytest.mark.long
 def test_robustness_runs_levels_and_writes_the_tables(tmp_path, capsys):
     out = tmp_path / "rob"
     args = ["robustness", "--methods", "apf,rmpc", "--scenarios", "static", "--runs", "1",

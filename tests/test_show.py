@@ -11,7 +11,7 @@ def test_show_replays_an_episode_as_its_row_says(tmp_path):
     out = tmp_path / "c"
     assert main(["compare", "--methods", "apf", "--scenarios", "high-speed", "--runs", "1",
                  "--condition", "pursuers", "--trajectories", "0", "--no-progress",
-                 "--out", str(out)]) == 0  # fmt: skip
+                 "--workers", "1", "--out", str(out)]) == 0  # fmt: skip
     gif = tmp_path / "ep.gif"
     assert main(["show", str(out), "--method", "apf", "--scenario", "high-speed", "--run", "0",
                  "--out", str(gif), "--every", "20"]) == 0  # fmt: skip
@@ -47,7 +47,7 @@ def test_show_refuses_a_bad_output_before_rendering(tmp_path, monkeypatch, capsy
 def test_show_prints_progress(tmp_path, capsys):
     out = tmp_path / "c"
     assert main(["compare", "--methods", "apf", "--scenarios", "static", "--runs", "1",
-                 "--seed", "5", "--trajectories", "0", "--no-progress",
+                 "--seed", "5", "--trajectories", "0", "--no-progress", "--workers", "1",
                  "--out", str(out)]) == 0  # fmt: skip
     capsys.readouterr()
     assert main(["show", str(out), "--method", "apf", "--scenario", "static", "--run", "0",

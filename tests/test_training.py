@@ -68,6 +68,7 @@ def test_exported_policy_acts_like_the_actor(tmp_path):
     assert ctrl.env_overrides == {}
 
 
+@pytest.mark.long
 def test_a_short_training_improves_on_an_easy_task(tmp_path):
     cfg = TrainConfig(
         scenarios=("static",),
@@ -94,19 +95,21 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
 
 
 def test_train_cli_errors(tmp_path):
-    from conftest import assert_user_error
+    from conftest import assert_user_error, assert_user_error_here
 
-    assert_user_error(["train", "sac"], tmp_path, match="cannot train 'sac'")
-    assert_user_error(["train", "ppo", "--steps", "0"], tmp_path, match="--steps")
-    assert_user_error(["train", "ppo", "--scenarios", "deep"], tmp_path, match="unknown scenario")
-    assert_user_error(["train", "capf-td3", "--steps", "0"], tmp_path, match="--steps")
-    assert_user_error(["train", "hdao", "--set", "nope=1"], tmp_path, match="unknown training")
-    assert_user_error(["train", "hdao", "--set", "nope"], tmp_path, match="KEY=VALUE")
+    assert_user_error(["train", "sac"], tmp_path, match="cannot train 'sac'")  # a real process
+    assert_user_error_here(["train", "ppo", "--steps", "0"], tmp_path, match="--steps")
+    assert_user_error_here(["train", "ppo", "--scenarios", "deep"], tmp_path,
+                           match="unknown scenario")  # fmt: skip
+    assert_user_error_here(["train", "capf-td3", "--steps", "0"], tmp_path, match="--steps")
+    assert_user_error_here(["train", "hdao", "--set", "nope=1"], tmp_path, match="unknown training")
+    assert_user_error_here(["train", "hdao", "--set", "nope"], tmp_path, match="KEY=VALUE")
     bad = tmp_path / "bad"
     bad.mkdir()
     (bad / "checkpoint.json").write_text("{not json")
-    assert_user_error(["train", "ppo", "--resume", "--out", str(bad)], tmp_path, match="--resume")
-    assert_user_error(["train", "ppo", "--out", str(bad)], tmp_path, match="already holds")
+    assert_user_error_here(["train", "ppo", "--resume", "--out", str(bad)], tmp_path,
+                           match="--resume")  # fmt: skip
+    assert_user_error_here(["train", "ppo", "--out", str(bad)], tmp_path, match="already holds")
 
 
 def test_plot_curves_over_seeds(tmp_path):
@@ -120,9 +123,10 @@ def test_plot_curves_over_seeds(tmp_path):
     out = tmp_path / "fig5.png"
     assert main(["plot", "curves", *dirs, "--out", str(out)]) == 0
     assert out.stat().st_size > 0 and out.with_suffix(".pdf").exists()
-    from conftest import assert_user_error
+    from conftest import assert_user_error_here
 
-    assert_user_error(["plot", "curves", str(tmp_path)], tmp_path, match="not a training folder")
+    assert_user_error_here(["plot", "curves", str(tmp_path)], tmp_path,
+                           match="not a training folder")  # fmt: skip
 
 
 def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
@@ -178,10 +182,11 @@ def test_ship_picks_by_the_rule_and_copies_curves(tmp_path, monkeypatch):
     assert weights_version(tmp_path / "nothing") is None
     listed = summary(models)
     assert [r["seed"] for r in listed if r["shipped"]] == [1] and listed[0]["env_steps"] == 512
-    from conftest import assert_user_error
+    from conftest import assert_user_error_here
 
-    assert_user_error(["ship", "hdao", str(dirs[0])], tmp_path, match="not 'hdao'")
-    assert_user_error(["ship", "ppo", str(tmp_path / "nothing")], tmp_path, match="training folder")
+    assert_user_error_here(["ship", "hdao", str(dirs[0])], tmp_path, match="not 'hdao'")
+    assert_user_error_here(["ship", "ppo", str(tmp_path / "nothing")], tmp_path,
+                           match="training folder")  # fmt: skip
 
 
 def test_ship_reevaluates_through_the_harness(tmp_path):
@@ -197,7 +202,7 @@ def test_ship_reevaluates_through_the_harness(tmp_path):
 def test_resume_from_a_damaged_checkpoint_is_one_line_and_changes_nothing(tmp_path):
     import json
 
-    from conftest import assert_user_error
+    from conftest import assert_user_error_here
 
     from auvctl.cli import main
 
@@ -210,13 +215,14 @@ def test_resume_from_a_damaged_checkpoint_is_one_line_and_changes_nothing(tmp_pa
     del side["meta"]["opt_actor"]  # the optimiser state is gone
     ck.write_text(json.dumps(side))
     before = ck.read_bytes()
-    assert_user_error([*args, "--resume", "--steps", "500"], tmp_path,
-                      match="checkpoint.json is incomplete or damaged (KeyError")  # fmt: skip
+    assert_user_error_here([*args, "--resume", "--steps", "500"], tmp_path,
+                           match="checkpoint.json is incomplete or damaged (KeyError")  # fmt: skip
     assert ck.read_bytes() == before
 
 
+@pytest.mark.long
 def test_train_seeds_runs_each_seed_resumably(tmp_path):
-    from conftest import assert_user_error
+    from conftest import assert_user_error_here
 
     from auvctl.cli import main
 
@@ -229,18 +235,18 @@ def test_train_seeds_runs_each_seed_resumably(tmp_path):
         assert cfg["seed"] == s and cfg["scenarios"] == ["static"]
         assert (out / f"ppo-seed{s}" / "policy.safetensors").exists()
     assert not (out / "ppo-seed1").exists()
-    assert_user_error(["train", "ppo", "--seeds", "0-2", "--out", str(out), *tiny], tmp_path,
-                      match="pass --resume")  # fmt: skip
+    assert_user_error_here(["train", "ppo", "--seeds", "0-2", "--out", str(out), *tiny], tmp_path,
+                           match="pass --resume")  # fmt: skip
     assert main(["train", "ppo", "--seeds", "0-1", "--out", str(out), "--resume", *tiny]) == 0
     assert (out / "ppo-seed1" / "policy.safetensors").exists()
     for bad, why in (("0-x", "expected e.g. 0-4"), ("3-1", "ranges go up"),
                      ("0-1000000000", "at most")):  # fmt: skip
-        assert_user_error(["train", "ppo", "--seeds", bad], tmp_path, match=why)
-    assert_user_error(["train", "ppo", "--seeds", "0-1", "--seed", "3"], tmp_path,
-                      match="not both")  # fmt: skip
-    assert_user_error(["train", "ppo", "--seeds", "0-1", "--set", "nope=1"], tmp_path,
-                      match="unknown training setting 'nope'")  # fmt: skip
-    assert_user_error(["train", "ppo", "--workers", "2"], tmp_path, match="go with --seeds")
+        assert_user_error_here(["train", "ppo", "--seeds", bad], tmp_path, match=why)
+    assert_user_error_here(["train", "ppo", "--seeds", "0-1", "--seed", "3"], tmp_path,
+                           match="not both")  # fmt: skip
+    assert_user_error_here(["train", "ppo", "--seeds", "0-1", "--set", "nope=1"], tmp_path,
+                           match="unknown training setting 'nope'")  # fmt: skip
+    assert_user_error_here(["train", "ppo", "--workers", "2"], tmp_path, match="go with --seeds")
 
 
 def test_tensorboard_logging_is_an_option(tmp_path):
