@@ -142,11 +142,12 @@ weights: setup
 TUNE_TRIALS  ?= 24
 TUNE_FRACTION ?= ppo=0.6,hdao=0.5,capf-td3=0.2
 TUNE_STORAGE ?= runs/tune/study.db
+TUNE_WORKERS ?= 1
 tune: setup
 	@test -f $(TUNE_STORAGE) || ! test -f results/tuning/study.db || \
 	  { mkdir -p $(dir $(TUNE_STORAGE)) && cp results/tuning/study.db $(TUNE_STORAGE); }
 	$(VENV)/bin/auvctl tune ppo,hdao,capf-td3 --trials $(TUNE_TRIALS) --fraction $(TUNE_FRACTION) \
-	  --storage $(TUNE_STORAGE)
+	  --storage $(TUNE_STORAGE) --workers $(TUNE_WORKERS)
 	$(MAKE) ledger
 ledger: setup
 	$(VENV)/bin/auvctl tune --ledger results/tuning --storage $(TUNE_STORAGE) --readme README.md
