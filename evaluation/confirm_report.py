@@ -98,20 +98,40 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
     return "\n".join(md) + "\n"
 
 
+def exploratory_verdicts(results: Path) -> dict[str, str]:
+    """The paper protocol's (exploratory) verdict of each paper claim, ``P1``-``P8`` in the
+    order of :data:`auvctl.evaluation.reproduction.CLAIMS`, from a results folder (its
+    episodes and training seeds, as ``reproduction.md`` decides them); {} without one."""
+    from auvctl.evaluation.report import load_episodes, seed_episodes
+    from auvctl.evaluation.reproduction import combined_verdict, evaluate_claims
+
+    if not (results / "episodes.csv").is_file() or not (results / "run.json").is_file():
+        return {}
+    meta = json.loads((results / "run.json").read_text())
+    claims = evaluate_claims(load_episodes(results), seed_episodes(results, meta))
+    return {f"P{i}": combined_verdict(v, vs) for i, (_, _, v, vs) in enumerate(claims, 1)}
+
+
 def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
                     out: Path = Path("results/confirm")) -> str:  # fmt: skip
-    """The README's block: one line per claim (its verdict, the primary estimates), with
-    the run that decided it; the full tables are in verdicts.md."""
+    """The README's block: one line per claim (its verdict, the primary estimates, and the
+    exploratory verdict of the paper protocol's episodes in ``out``'s parent, where one
+    exists), with the run that decided it; the full tables are in verdicts.md."""
+    before = exploratory_verdicts(out.parent)
     md = [
         f"Decided on {meta['date'][:10]} on sealed episodes (base seed {meta['seed']}, "
         f"{meta['episodes']} per scenario, {meta['heldout_episodes']} per held-out condition;"
         f" code `{meta['code_fingerprint']}`, weights `{meta['weights_digest'][:12]}`), "
         f"alpha = {p.alpha} with Holm's correction within each family. Primary estimates "
-        "across training seeds [90 % interval].",
+        "across training seeds [90 % interval]."
+        + (f" The last column is the exploratory verdict on the paper protocol's episodes "
+           f"([{out.parent.as_posix()}/reproduction.md]({out.parent.as_posix()}/"
+           "reproduction.md)), where the claim is one of the paper's."
+           if before else ""),
         "",
-        "| id | claim | verdict | estimate |",
-        "|---|---|---|---|",
-    ]
+        "| id | claim | verdict | estimate |" + (" exploratory |" if before else ""),
+        "|---|---|---|---|" + ("---|" if before else ""),
+    ]  # fmt: skip
     for h, word, cs in claim_rows(p, comps):
         ev = "; ".join(
             f"vs {c.b}{'' if c.condition == 'nominal' else ' (' + c.condition + ')'} "
@@ -119,7 +139,8 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
             f" {UNITS[c.metric][0]}"
             for c in cs
         )
-        md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |")
+        md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |"
+                  + (f" {before.get(h.id, '-')} |" if before else ""))  # fmt: skip
     if "episode_cpu_s" in meta:
         hours = meta["episode_cpu_s"] / 3600
         md += ["", f"The sealed episodes took {hours:.1f} CPU-hours (the sum of their wall "

@@ -304,7 +304,7 @@ CLAIMS: tuple[tuple[str, str, Callable[[Episodes], Verdict],
 )  # fmt: skip
 
 
-def _combined(a: Verdict, b: Verdict) -> str:
+def combined_verdict(a: Verdict, b: Verdict) -> str:
     """Supported only where both tests support it (``a`` per episode, ``b`` across seeds),
     refuted where either found the opposite significant, inconclusive otherwise (a claim
     that is merely not shown is never called refuted)."""
@@ -400,7 +400,7 @@ def reproduction_markdown(
     ]
     for claim, where, v, vs in evaluate_claims(rows, seed_rows):
         md.append(
-            f"| {claim} | {where} | **{_combined(v, vs)}** | {v.word}: {v.evidence} | "
+            f"| {claim} | {where} | **{combined_verdict(v, vs)}** | {v.word}: {v.evidence} | "
             f"{vs.word}: {vs.evidence} |"
         )
     md += ["", *failure_breakdown(rows)]

@@ -81,15 +81,16 @@ def test_claims_are_decided_per_episode_and_across_seeds():
 
 
 def test_the_verdict_needs_both_tests_and_tells_refuted_from_not_shown():
-    from auvctl.evaluation.reproduction import Verdict, _combined
+    from auvctl.evaluation.reproduction import Verdict, combined_verdict
 
     yes, no, untested = Verdict(True, ""), Verdict(False, ""), Verdict(None, "")
     against = Verdict(False, "", refuted=True)
-    assert _combined(yes, yes) == "supported"
-    assert _combined(yes, no) == _combined(no, yes) == _combined(no, untested) == "inconclusive"
-    assert _combined(yes, against) == _combined(against, yes) == "refuted"
-    assert _combined(yes, untested) == "supported per episode; not decided across seeds"
-    assert _combined(untested, yes) == "not tested"
+    assert combined_verdict(yes, yes) == "supported"
+    assert combined_verdict(yes, no) == combined_verdict(no, yes) == "inconclusive"
+    assert combined_verdict(no, untested) == "inconclusive"
+    assert combined_verdict(yes, against) == combined_verdict(against, yes) == "refuted"
+    assert combined_verdict(yes, untested) == "supported per episode; not decided across seeds"
+    assert combined_verdict(untested, yes) == "not tested"
     assert (no.word, against.word, yes.word) == ("inconclusive", "refuted", "supported")
 
 

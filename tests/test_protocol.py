@@ -301,3 +301,28 @@ def test_a_run_says_why_it_was_made_and_the_reason_is_one_line(tmp_path, capsys)
     assert main(["confirm", "--out", str(out), "--why", "a | b"]) == 2
     err = capsys.readouterr().err
     assert "--why" in err and "Traceback" not in err and not out.exists()
+
+
+def test_the_paper_claims_are_the_reproductions_in_the_same_order():
+    """The README's exploratory column pairs P1-P8 with the reproduction's claims by order."""
+    from auvctl.evaluation.reproduction import CLAIMS
+
+    paper = [h for h in load_protocol().hypotheses if h.id.startswith("P")]
+    assert [h.id for h in paper] == [f"P{i}" for i in range(1, len(CLAIMS) + 1)]
+    for h, (claim, *_) in zip(paper, CLAIMS, strict=True):
+        assert h.claim.split()[:2] == claim.split()[:2], (h.id, claim)
+
+
+def test_the_readme_block_shows_the_exploratory_verdict_beside_the_confirmatory(tmp_path):
+    from auvctl.evaluation.confirm_report import exploratory_verdicts
+
+    before = exploratory_verdicts(ROOT / "results")
+    assert sorted(before) == [f"P{i}" for i in range(1, 9)]
+    assert set(before.values()) <= {
+        "supported",
+        "refuted",
+        "inconclusive",
+        "not tested",
+        "supported per episode; not decided across seeds",
+    }
+    assert exploratory_verdicts(tmp_path) == {}  # no results folder: no column
