@@ -120,7 +120,8 @@ def test_the_weights_lookup_prefers_the_variable_then_the_install_then_the_clone
 
 
 def test_the_wheel_ships_every_chosen_policy():
-    """pyproject's package data names every method's policy files (not seeds, curves)."""
+    """pyproject's package data names every method's policy files (not seeds, curves) and
+    the weights' citable version."""
     import tomllib
 
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
@@ -130,6 +131,7 @@ def test_the_wheel_ships_every_chosen_policy():
     for method in (ROOT / "models").iterdir():
         if method.is_dir():
             assert {Path(method.name) / f"policy.{e}" for e in ("json", "safetensors")} <= shipped
+    assert Path("VERSION") in shipped
 
 
 @pytest.mark.slow
@@ -159,3 +161,7 @@ def test_a_wheel_in_a_fresh_venv_compares_with_the_shipped_weights(tmp_path):
                        cwd=away, env=env, timeout=1200)  # fmt: skip
     assert p.returncode == 0, p.stderr[-2000:]
     assert "4 episodes run" in p.stdout and "unavailable" not in p.stdout + p.stderr
+    p = subprocess.run([str(venv / "bin" / "auvctl"), "models"], capture_output=True,
+                       text=True, cwd=away, env=env, timeout=300)  # fmt: skip
+    version = (ROOT / "models" / "VERSION").read_text().strip()
+    assert p.returncode == 0 and f"weights version {version}" in p.stdout, p.stdout + p.stderr
