@@ -101,7 +101,7 @@ results: setup
 	  --out results/fig5_curves_ppo_family.png
 	$(VENV)/bin/auvctl show results --method hdao --scenario high-speed --run 0 \
 	  --out results/episode_hdao_high_speed.gif
-	$(VENV)/bin/auvctl report results --readme README.md --readme docs/results.md
+	$(VENV)/bin/auvctl report results --readme docs/results.md
 
 # simulator, environment and RMPC figures, recorded under this machine's CPU in
 # results/bench.json (other machines' entries kept), then the tables made from it

@@ -13,6 +13,8 @@ README or the documentation is typed by hand:
   --out DIR/bench.json``), one column per machine, each named by its CPU
   (:func:`bench_markdown`);
 - ``confirm``: the confirmatory verdicts, written by ``auvctl confirm --readme FILE``;
+- ``confirm-headline``: every method x scenario on the sealed episodes (Avoid % over each
+  method's training seeds, rudder), written by ``auvctl confirm --readme FILE``;
 - ``budget``: the tuning budget per method, written by ``auvctl tune --ledger DIR --readme
   FILE``.
 """
@@ -38,6 +40,9 @@ MARKERS: dict[str, tuple[str, str]] = {
     "bench": (f"<!-- bench:start {_WRITER} -->", "<!-- bench:end -->"),
     "confirm": ("<!-- confirm:start (written by `auvctl confirm --readme FILE`) -->",
                 "<!-- confirm:end -->"),
+    "confirm-headline": (
+        "<!-- confirm-headline:start (written by `auvctl confirm --readme FILE`) -->",
+        "<!-- confirm-headline:end -->"),
     "budget": ("<!-- budget:start (written by `auvctl tune --ledger DIR --readme FILE`) -->",
                "<!-- budget:end -->"),
 }  # fmt: skip

@@ -289,6 +289,7 @@ def run(args: argparse.Namespace) -> int:
     from auvctl.evaluation.blocks import read_targets, write_targets
     from auvctl.evaluation.confirm_report import (
         append_history,
+        readme_headline_markdown,
         readme_markdown,
         record_start,
         write_outputs,
@@ -311,7 +312,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--readme goes with a confirmatory run, not with --plan")
     if any(ch in args.why for ch in "|\r\n") or len(args.why) > 300:
         raise UserError("--why: one line of at most 300 characters, without '|'")
-    texts = read_targets(args.readme, ("confirm",))  # checked before any episode
+    texts = read_targets(args.readme, ("confirm", "confirm-headline"))  # before any episode
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan
 
@@ -339,7 +340,10 @@ def run(args: argparse.Namespace) -> int:
             "episode_cpu_s": round(3600 * episode_hours(out), 1),
             "platform": platform_line(), "why": args.why}  # fmt: skip
     append_history(out, p, comps, meta)
-    write_outputs(out, p, comps, sec, meta, headline(plan, rows["nominal"]))
-    write_targets(texts, {"confirm": readme_markdown(p, comps, meta, out)}, "confirm")
+    head = headline(plan, rows["nominal"])
+    write_outputs(out, p, comps, sec, meta, head)
+    blocks = {"confirm": readme_markdown(p, comps, meta, out),
+              "confirm-headline": readme_headline_markdown(head, meta, out)}  # fmt: skip
+    write_targets(texts, blocks, "confirm")
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

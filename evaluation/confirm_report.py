@@ -151,6 +151,22 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
     return "\n".join(md) + "\n"
 
 
+HEADLINE_INTRO = (
+    "On the sealed episodes: Avoid % as the mean over each method's policies (its training "
+    "seeds) [lowest, highest]; Rud: mean total rudder variation over successful episodes."
+)
+
+
+def readme_headline_markdown(head: list[dict[str, Any]], meta: dict[str, Any],
+                             out: Path = Path("results/confirm")) -> str:  # fmt: skip
+    """The README's headline block: :func:`headline_markdown` with its episodes named."""
+    return (
+        f"{HEADLINE_INTRO} {meta['episodes']} episodes per scenario, the same for every "
+        f"policy (sealed base seed {meta['seed']}; [{out.as_posix()}/headline.md]"
+        f"({out.as_posix()}/headline.md)).\n\n" + headline_markdown(head)
+    )
+
+
 def headline_markdown(head: list[dict[str, Any]]) -> str:
     """Every method x scenario: Avoid % (mean over its policies [lowest, highest]) and rudder."""
     scen = list(dict.fromkeys(h["scenario"] for h in head))
@@ -185,11 +201,7 @@ def write_outputs(
             w.writerows(sec)
     (out / "confirm.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     if head:
-        (out / "headline.md").write_text(
-            "On the sealed episodes: Avoid % as the mean over each method's policies (its "
-            "training seeds) [lowest, highest]; Rud: mean total rudder variation over "
-            "successful episodes.\n\n" + headline_markdown(head)
-        )
+        (out / "headline.md").write_text(HEADLINE_INTRO + "\n\n" + headline_markdown(head))
     (out / "verdicts.md").write_text(verdicts_markdown(p, comps, sec, meta) + history_markdown(out))
 
 

@@ -43,6 +43,16 @@ def test_the_readme_is_short_and_starts_with_the_two_commands():
     assert "results/episode_hdao_high_speed.gif" in first_screen
 
 
+def test_the_readme_headline_is_the_confirmatory_table_on_its_first_screen():
+    """The README's headline table is the one `make confirm` wrote beside its verdicts
+    (every method x scenario on the sealed episodes), before any history or how-to."""
+    text = (ROOT / "README.md").read_text()
+    table = (RESULTS / "confirm" / "headline.md").read_text().split("\n\n", 1)[1]
+    assert block(text, "confirm-headline").endswith(table), "run make confirm"
+    assert text.index("<!-- confirm-headline:start") < text.index("## Compare your own")
+    assert "<!-- headline:start" not in text  # the exploratory table lives in docs/results.md
+
+
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_no_page_points_outside_the_clone(page):
     hits = [m.group(0) for m in FORBIDDEN.finditer(page.read_text())]
@@ -52,9 +62,9 @@ def test_no_page_points_outside_the_clone(page):
 def test_the_headline_tables_are_generated_from_the_committed_results():
     meta = json.loads((RESULTS / "run.json").read_text())
     want = headline_markdown(_summary(), meta)
-    fix = "auvctl report results --readme README.md --readme docs/results.md"
-    for page in (ROOT / "README.md", ROOT / "docs" / "results.md"):
-        assert block(page.read_text(), "headline") == want, f"{page.name}: run `{fix}`"
+    fix = "auvctl report results --readme docs/results.md"
+    page = ROOT / "docs" / "results.md"
+    assert block(page.read_text(), "headline") == want, f"{page.name}: run `{fix}`"
     # every method x scenario, Avoid % and rudder
     rows = [r for r in want.splitlines() if r.startswith("| ") and not r.startswith("| method")]
     assert len(rows) == len({r["method"] for r in _summary()}) == len(meta["methods"])
