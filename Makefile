@@ -155,4 +155,4 @@ ledger: setup
 # The confirmatory protocol (docs/protocol.md): sealed episodes, resumable; every run is
 # appended to results/confirm/history.jsonl
 confirm: setup
-	$(VENV)/bin/auvctl confirm --out results/confirm --readme README.md $(if $(WHY),--why "$(WHY)")
+	$(VENV)/bin/auvctl confirm --out results/confirm --readme README.md $(if $(WHY),--why "$$WHY")

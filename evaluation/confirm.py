@@ -310,8 +310,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--workers must be 0 (one per core) or more")
     if args.plan is not None and args.readme:
         raise UserError("--readme goes with a confirmatory run, not with --plan")
-    if any(ch in args.why for ch in "|\r\n") or len(args.why) > 300:
-        raise UserError("--why: one line of at most 300 characters, without '|'")
+    if any(ch in args.why for ch in "|`\r\n") or len(args.why) > 300:
+        raise UserError("--why: one line of at most 300 characters, without '|' or '`'")
+    if args.why and args.plan is not None:
+        raise UserError("--why goes with a confirmatory run, not with --plan")
     texts = read_targets(args.readme, ("confirm", "confirm-headline"))  # before any episode
     if args.plan is not None:
         from auvctl.evaluation.confirm_plan import write_plan

@@ -140,7 +140,7 @@ def plan_rows(p: Protocol, pilot: list[Path], models: Path) -> tuple[list[dict[s
                 se, df = cs._scaled(a, b, p.min_seeds, n / n_pilot)
                 r = cs.compare(a, b, None, h.kind, h.metric, margin, p.alpha)
                 need = cs.what_decides(a, b, margin, margin, p.alpha, p.power_target,
-                                       n / n_pilot)  # fmt: skip
+                                       n / n_pilot, as_here=False)  # fmt: skip
                 ra = [x for x in rows if x["method"] in plan[h.a] and x["scenario"] in h.scenarios]
                 rb = [
                     x for x in rows if x["method"] in plan[b_name] and x["scenario"] in h.scenarios

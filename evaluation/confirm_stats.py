@@ -235,26 +235,31 @@ def claim_verdict(words: list[str]) -> str:
 
 def what_decides(a: Scores, b: Scores | None, delta: float, margin: float,
                  alpha: float, target: float, n_mult: float = 1.0,
-                 kind: str = "superiority", family_size: int = 1) -> str:  # fmt: skip
+                 kind: str = "superiority", family_size: int = 1,
+                 as_here: bool = True) -> str:  # fmt: skip
     """For an inconclusive comparison: the training seeds per learned method, or the
     episodes per scenario, that would give ``target`` power, assuming the true difference
     equals the estimate.
 
     The effect is the estimate's distance from the test's null boundary (the estimate for
     superiority; the estimate plus the margin for non-inferiority and at-least), at least
-    half the margin. The level is ``alpha / family_size``, Holm's strictest step, so the
-    answer never promises a decision that the correction would withhold."""
+    half the margin. The level is ``alpha / family_size``, Holm's strictest step (halved
+    for a superiority claim whose estimate is against it: its refutation is two-sided),
+    so the answer never promises a decision that the correction would withhold. With
+    ``as_here`` (a decided run), a design that already has the power says so; the plan's
+    projections (``as_here=False``) name the design alone."""
     dist = delta if kind == "superiority" else delta + margin
     effect = max(abs(dist), 0.5 * margin)
-    level = alpha / max(family_size, 1)
+    level = alpha / max(family_size, 1) / (2 if kind == "superiority" and delta < 0 else 1)
     seeded = a.seeded or (b is not None and b.seeded)
     k_now = max(a.pooled.size, b.pooled.size if b is not None else 1)
     n_now = round(a.n * n_mult)
     now = power_at(effect, *_scaled(a, b, k_now, n_mult), level)
     if now >= target:  # the design suffices: the estimate fell short of its test by chance
         where = (f"{k_now} training seeds per learned method at {n_now} episodes per scenario"
-                 if seeded else f"{n_now} episodes per scenario")  # fmt: skip
-        return f"{where}, as here ({now:.0%} power at this estimate)"
+                 if seeded else f"{math.ceil(a.n * n_mult)} episodes per scenario at {k_now} "
+                 "seeds")  # fmt: skip
+        return f"{where}, as here ({now:.0%} power at this estimate)" if as_here else where
     if seeded:
         for k in range(k_now + 1, MAX_SEEDS + 1):
             if power_at(effect, *_scaled(a, b, k, n_mult), level) >= target:

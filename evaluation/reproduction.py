@@ -1,8 +1,8 @@
 """The paper's Tables 4-6 beside ours, and the paper's claims tested on our episodes.
 
 Written by ``auvctl report DIR`` into ``DIR/reproduction.md``; ``auvctl report DIR
---readme README.md`` also copies it between the README's reproduction markers, so the
-README's table is always the one the code produced from the committed ``episodes.csv``.
+--readme FILE`` also copies it between FILE's reproduction markers (docs/results.md), so
+the page's table is always the one the code produced from the committed ``episodes.csv``.
 
 Every claim is decided twice.  On the shipped policies, by a paired test on the same
 episodes (common random numbers):
@@ -31,7 +31,7 @@ from auvctl.evaluation.across_seeds import SeedScores, seeds_markdown
 from auvctl.evaluation.stats import hodges_lehmann, mcnemar_exact, wilcoxon_p
 
 ALPHA = 0.05
-START = "<!-- reproduction:start (written by `auvctl report results --readme README.md`) -->"
+START = "<!-- reproduction:start (written by `auvctl report results --readme FILE`) -->"
 END = "<!-- reproduction:end -->"
 SCENARIO_ORDER = ("static", "low-speed", "high-speed")
 

@@ -29,8 +29,9 @@ def neutral_model():
 
 
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``long`` go first (a stable sort, the same order on every worker): the
-    parallel run then ends with short tests on every worker instead of one long one."""
+    """Tests marked ``long`` go first (a stable sort, the same order on every worker): they
+    start early, so no worker is left running one of them while the other idles at the end
+    (worksteal hands an idle worker the short tests at the tail of the other's share)."""
     items.sort(key=lambda item: item.get_closest_marker("long") is None)
 
 

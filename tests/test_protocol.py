@@ -138,6 +138,13 @@ def test_what_decides_measures_from_the_null_boundary_at_the_holm_level():
     assert "as here" in by_estimate and "as here" not in at_least
     family = cs.what_decides(a, None, delta, 0.01, 0.05, 0.8, kind="at-least", family_size=7)
     assert _seeds_needed(family) > _seeds_needed(at_least) > 5
+    # a superiority claim against its estimate is refuted two-sided: half the level
+    against = cs.what_decides(a, None, -0.009, 0.01, 0.05, 0.8, family_size=7)
+    toward = cs.what_decides(a, None, 0.009, 0.01, 0.05, 0.8, family_size=7)
+    assert _seeds_needed(against) > _seeds_needed(toward)
+    # the plan's projections name a design, never "as here"
+    plan = cs.what_decides(a, None, delta, 0.01, 0.05, 0.8, as_here=False)
+    assert plan == "5 training seeds per learned method at 1000 episodes per scenario"
 
 
 def test_holm_is_statsmodels_and_adjusts_within_a_family_only():
@@ -226,11 +233,13 @@ def test_confirm_runs_a_protocol_end_to_end_resumes_and_records_every_run(tmp_pa
     draft.write_text(DRAFT)
     out = tmp_path / "confirm"
     readme = tmp_path / "README.md"
-    readme.write_text(f"{MARKERS['confirm'][0]}\n{MARKERS['confirm'][1]}\n")
+    readme.write_text("".join(f"{MARKERS[b][0]}\n{MARKERS[b][1]}\n"
+                              for b in ("confirm-headline", "confirm")))  # fmt: skip
     args = ["confirm", "--protocol", str(draft), "--out", str(out), "--workers", "1",
             "--no-progress", "--readme", str(readme)]  # fmt: skip
     assert main(args) == 0
     assert "| T1 |" in readme.read_text() and "verdicts.md" in readme.read_text()
+    assert "| ppo | 5 |" in readme.read_text()  # the headline table, every seed's policy
     meta = json.loads((out / "confirm.json").read_text())
     assert meta["seed"] == sealed_inputs(ROOT / "models", draft)["seed"]
     nominal = json.loads((out / "nominal" / "run.json").read_text())
@@ -298,9 +307,10 @@ def test_a_run_says_why_it_was_made_and_the_reason_is_one_line(tmp_path, capsys)
     assert history(tmp_path)[0]["why"] == "re-render the advice"
     assert "(why: re-render the advice)" in history_markdown(tmp_path)
     out = tmp_path / "o"
-    assert main(["confirm", "--out", str(out), "--why", "a | b"]) == 2
-    err = capsys.readouterr().err
-    assert "--why" in err and "Traceback" not in err and not out.exists()
+    for bad in (["--why", "a | b"], ["--why", "a `b`"], ["--why", "x", "--plan", "p"]):
+        assert main(["confirm", "--out", str(out), *bad]) == 2
+        err = capsys.readouterr().err
+        assert "--why" in err and "Traceback" not in err and not out.exists()
 
 
 def test_the_paper_claims_are_the_reproductions_in_the_same_order():
@@ -326,3 +336,7 @@ def test_the_readme_block_shows_the_exploratory_verdict_beside_the_confirmatory(
         "supported per episode; not decided across seeds",
     }
     assert exploratory_verdicts(tmp_path) == {}  # no results folder: no column
+    readme = (ROOT / "README.md").read_text()
+    for pid, word in before.items():  # the README's column is this function's
+        (row,) = [ln for ln in readme.splitlines() if ln.startswith(f"| {pid} |")]
+        assert row.rstrip(" |").endswith(f"| {word}"), row
