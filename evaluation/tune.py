@@ -49,6 +49,9 @@ W_RUDDER, W_TIME = 1e-3, 1e-4
 #: tunable methods (their own study each)
 TUNABLE = ("ppo", "hdao", "capf-td3")
 DEFAULT_STORAGE = "runs/tune/study.db"
+#: the median pruner's warm-up: a trial is pruned at its PRUNE_FROM-th periodic evaluation
+#: at the earliest, so a method whose trials report fewer (C-APF-TD3's) is never pruned
+PRUNE_FROM = 3
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,7 @@ def open_study(settings: TuneSettings, method: str) -> Any:
         sampler=optuna.samplers.TPESampler(
             seed=_sampler_seed(settings.seed, method), n_startup_trials=8, multivariate=True
         ),
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=3),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=PRUNE_FROM),
     )
     budget = trial_budget(settings, method)
     if method not in names:

@@ -20,8 +20,10 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
+from auvctl.evaluation.tune import PRUNE_FROM
+
 TRIAL_COLUMNS = ("method", "trial", "state", "source", "objective", "success", "rud_deg",
-                 "time_s", "steps", "cpu_s", "code", "params")  # fmt: skip
+                 "time_s", "steps", "cpu_s", "evaluations", "code", "params")  # fmt: skip
 
 
 def _studies(storage: str) -> dict[str, Any]:
@@ -48,7 +50,8 @@ def trial_rows(method: str, study: Any) -> list[dict[str, Any]]:
             "objective": "" if t.value is None else round(t.value, 4),
             "success": _r(a.get("success")), "rud_deg": _r(a.get("rud_deg")),
             "time_s": _r(a.get("time_s")), "steps": a.get("steps", ""),
-            "cpu_s": a.get("cpu_s", ""), "code": a.get("code", ""),
+            "cpu_s": a.get("cpu_s", ""), "evaluations": len(t.intermediate_values),
+            "code": a.get("code", ""),
             "params": json.dumps(t.params, sort_keys=True),
         })  # fmt: skip
     if study.user_attrs.get("settings", {}).get("history", True):
@@ -76,6 +79,7 @@ def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) 
     run = [r for r in counted if r["state"] != "history"]
     codes = {r["code"] or "unrecorded" for r in run}
     hist_steps = sum(int(r["steps"] or 0) for r in hist if r["state"] == "history")
+    evals = [int(r["evaluations"]) for r in rows if r["state"] == "complete"]
     return {
         "method": method,
         "trials": len(counted),
@@ -85,6 +89,7 @@ def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) 
         "trial_steps": trial_steps,
         "cpu_hours": round(cpu / 3600, 2),
         "cpu_s_per_trial": round(sum(done) / len(done)) if done else "",
+        "evaluations": max(evals) if evals else "",
         "code_versions": len(codes),
         "history_steps_m": round(hist_steps / 1e6, 1),
     }
@@ -177,15 +182,18 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
     lines = [
         "| method | counted trials | complete | pruned | hand-tuned history (of them) | "
         "env-steps a trial | CPU-hours of the trials | CPU s per finished trial | "
+        f"evaluations a finished trial reports (pruning from the {PRUNE_FROM}rd) | "
         "code versions of the trials | history's training (M env-steps, CPU not recorded) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for b in budget:
         steps = f"{int(b['trial_steps']):,}" if b["trial_steps"] != "" else "-"
         per = b["cpu_s_per_trial"] if b["cpu_s_per_trial"] != "" else "-"
+        ev = b.get("evaluations", "")
+        ev = "-" if ev == "" else f"{ev}" + (" (never pruned)" if ev < PRUNE_FROM else "")
         lines.append(
             f"| {b['method']} | {b['trials']} | {b['complete']} | {b['pruned']} | "
-            f"{b['history_trials']} | {steps} | {b['cpu_hours']:.2f} | {per} | "
+            f"{b['history_trials']} | {steps} | {b['cpu_hours']:.2f} | {per} | {ev} | "
             f"{b['code_versions'] or '-'} | {b['history_steps_m']:g} |"
         )
     return "\n".join(lines) + "\n"

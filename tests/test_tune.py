@@ -156,3 +156,19 @@ def test_a_study_runs_resumes_and_writes_its_ledger(tmp_path):
     assert "| 1 |" in (tmp_path / "ledger" / "budget.md").read_text().split("\n")[2]  # one code
     tuned = json.loads((tmp_path / "ledger" / "tuned.json").read_text())
     assert tuned["ppo"]["settings"] == best["ppo"]["settings"] and tuned["hdao"] is None
+
+
+def test_the_budget_table_says_which_methods_the_pruner_cannot_reach():
+    """A method whose finished trials report fewer evaluations than the pruner's warm-up
+    is marked never pruned, so the asymmetry of the budgets is visible in the ledger."""
+    from auvctl.evaluation.tune import PRUNE_FROM
+    from auvctl.evaluation.tuning_ledger import budget_markdown, budget_row
+
+    def rows(evaluations: int) -> list[dict]:
+        return [{"state": "complete", "source": "tpe", "cpu_s": 10.0, "code": "c",
+                 "steps": 1, "evaluations": evaluations}]  # fmt: skip
+
+    few, many = budget_row("td3", rows(PRUNE_FROM - 1), 1), budget_row("ppo", rows(9), 1)
+    assert (few["evaluations"], many["evaluations"]) == (PRUNE_FROM - 1, 9)
+    table = budget_markdown([few, many]).splitlines()
+    assert "(never pruned)" in table[2] and "(never pruned)" not in table[3]
