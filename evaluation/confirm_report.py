@@ -20,6 +20,17 @@ COLUMNS = ("hypothesis", "family", "kind", "metric", "a", "b", "condition", "see
 UNITS = {"success": ("points", 100.0), "rud_tv_deg": ("deg", 1.0), "time_s": ("s", 1.0)}
 
 
+def _vs(b: str, metric: str, condition: str = "nominal") -> str:
+    """What a comparison is against: a method, or an at-least claim's target value (a
+    success rate 1.0 reads "100 %"), and its held-out condition."""
+    try:
+        value = float(b)
+        b = f"{100 * value:g} %" if metric == "success" else f"{value:g} {UNITS[metric][0]}"
+    except ValueError:
+        pass
+    return b if condition == "nominal" else f"{b} ({condition})"
+
+
 def _row(c: Any) -> dict[str, Any]:
     d = asdict(c)
     d["ci_lo"], d["ci_hi"] = d.pop("ci")
@@ -69,7 +80,7 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
     ]
     for h, word, cs in claim_rows(p, comps):
         ev = "; ".join(
-            f"vs {c.b}{'' if c.condition == 'nominal' else ' (' + c.condition + ')'}: "
+            f"vs {_vs(c.b, c.metric, c.condition)}: "
             f"{_fmt(c.delta, c.metric)} [{_fmt(c.ci[0], c.metric)}, {_fmt(c.ci[1], c.metric)}]"
             f" {UNITS[c.metric][0]}, p = {_p(c.p_support)} (Holm {_p(c.p_support_adj)}), "
             f"power {c.power:.2f}: {c.verdict}"
@@ -91,7 +102,8 @@ def verdicts_markdown(p: Protocol, comps: list[Any], sec: list[dict[str, Any]],
     ]
     for r in sec:
         md.append(
-            f"| {r['hypothesis']} | {r['a']} vs {r['b']} | {r['metric']} | {r['pairs']} | "
+            f"| {r['hypothesis']} | {r['a']} vs {_vs(r['b'], r['metric'])} | {r['metric']} | "
+            f"{r['pairs']} | "
             f"{_fmt(r['mean'], r['metric'])} | {_p(r['p_support'])} ({_p(r['p_support_adj'])}) "
             f"| {r['verdict']} |"
         )
@@ -134,7 +146,7 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
     ]  # fmt: skip
     for h, word, cs in claim_rows(p, comps):
         ev = "; ".join(
-            f"vs {c.b}{'' if c.condition == 'nominal' else ' (' + c.condition + ')'} "
+            f"vs {_vs(c.b, c.metric, c.condition)} "
             f"{_fmt(c.delta, c.metric)} [{_fmt(c.ci[0], c.metric)}, {_fmt(c.ci[1], c.metric)}]"
             f" {UNITS[c.metric][0]}"
             for c in cs

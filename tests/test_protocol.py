@@ -340,3 +340,13 @@ def test_the_readme_block_shows_the_exploratory_verdict_beside_the_confirmatory(
     for pid, word in before.items():  # the README's column is this function's
         (row,) = [ln for ln in readme.splitlines() if ln.startswith(f"| {pid} |")]
         assert row.rstrip(" |").endswith(f"| {word}"), row
+
+
+def test_an_at_least_claim_reads_against_its_target_value():
+    """The evidence of an at-least claim names its target (100 %), not a bare number."""
+    from auvctl.evaluation.confirm_report import _vs
+
+    assert _vs("1", "success") == "100 %" and _vs("0.99", "success", "cmems-scs") == (
+        "99 % (cmems-scs)"
+    )
+    assert _vs("rmpc", "success") == "rmpc" and _vs("60", "time_s") == "60 s"
