@@ -250,6 +250,21 @@ def headline(plan: dict[str, list[str]], rows: list[dict[str, Any]]) -> list[dic
     return out
 
 
+def _move_aside(out: Path, seed: int, committed_protocol: bool) -> None:
+    """A run of other sealed inputs in ``out`` (the weights, code or protocol changed) is
+    moved to ``out/before/``, so that the new seed starts anew and the README can show
+    both; a draft protocol never moves the committed run: it takes its own ``--out``."""
+    from auvctl.evaluation.confirm_archive import folder_seed, move_aside
+
+    old = folder_seed(out)
+    if old is None or old == seed:
+        return
+    if not committed_protocol:
+        raise UserError(f"{out} holds a run of other sealed inputs (seed {old}), which a draft "
+                        "protocol never moves aside: give the draft its own --out")  # fmt: skip
+    move_aside(out, seed, print)
+
+
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     sp.add_argument("--out", default="results/confirm", help="folder (results/confirm)")
     sp.add_argument("--models", default=None, help="the models folder (default: the shipped)")
@@ -287,11 +302,15 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
 
 def run(args: argparse.Namespace) -> int:
     from auvctl.evaluation.blocks import read_targets, write_targets
+    from auvctl.evaluation.confirm_archive import previous_run
     from auvctl.evaluation.confirm_report import (
         append_history,
+        claim_rows,
+        exploratory_verdicts,
         readme_headline_markdown,
         readme_markdown,
         record_start,
+        verdict_summary,
         write_outputs,
     )
     from auvctl.evaluation.protocol import PROTOCOL_FILE, load_protocol, sealed_inputs
@@ -322,6 +341,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     inputs = sealed_inputs(models, path)
     out = Path(args.out)
+    _move_aside(out, inputs["seed"], path == PROTOCOL_FILE)
     t0 = time.time()
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why},
@@ -343,9 +363,13 @@ def run(args: argparse.Namespace) -> int:
             "platform": platform_line(), "why": args.why}  # fmt: skip
     append_history(out, p, comps, meta)
     head = headline(plan, rows["nominal"])
+    meta |= {"headline": head, "verdicts": {h.id: w for h, w, _ in claim_rows(p, comps)},
+             "exploratory": exploratory_verdicts(out.parent)}  # fmt: skip
     write_outputs(out, p, comps, sec, meta, head)
-    blocks = {"confirm": readme_markdown(p, comps, meta, out),
-              "confirm-headline": readme_headline_markdown(head, meta, out)}  # fmt: skip
+    prev = previous_run(out)
+    blocks = {"confirm": readme_markdown(p, comps, meta, out, prev),
+              "confirm-headline": readme_headline_markdown(
+                  head, meta, out, prev, verdict_summary(p, comps))}  # fmt: skip
     write_targets(texts, blocks, "confirm")
     print(f"confirm: verdicts in {out}/verdicts.md; history {out}/history.jsonl")
     return 0

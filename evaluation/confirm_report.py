@@ -12,6 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from auvctl.evaluation.confirm_archive import BEFORE
 from auvctl.evaluation.protocol import Protocol
 
 COLUMNS = ("hypothesis", "family", "kind", "metric", "a", "b", "condition", "seeds_a",
@@ -29,6 +30,10 @@ def _vs(b: str, metric: str, condition: str = "nominal") -> str:
     except ValueError:
         pass
     return b if condition == "nominal" else f"{b} ({condition})"
+
+
+def _bold(prev: dict[str, Any] | None) -> dict[str, str] | None:
+    return None if prev is None else {k: f"**{v}**" for k, v in prev.get("verdicts", {}).items()}
 
 
 def _row(c: Any) -> dict[str, Any]:
@@ -124,12 +129,34 @@ def exploratory_verdicts(results: Path) -> dict[str, str]:
     return {f"P{i}": combined_verdict(v, vs) for i, (_, _, v, vs) in enumerate(claims, 1)}
 
 
+def _was(now: str, prev: dict[str, str] | None, key: str) -> str:
+    """``now``, and the previous run's value where it differs: "x (was y)"."""
+    old = (prev or {}).get(key)
+    return now if old is None or old == now else f"{now} (was {old})"
+
+
+def _previous_said(prev: dict[str, Any], out: Path) -> str:
+    where = f"{out.as_posix()}/{BEFORE}/{prev['seed']}"
+    return (f"the previous sealed run (decided {prev['date'][:10]}, base seed {prev['seed']}, "
+            f"code `{prev['code_fingerprint']}`, weights `{prev['weights_digest'][:12]}`; "
+            f"[{where}]({where}/confirm.json))")  # fmt: skip
+
+
 def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
-                    out: Path = Path("results/confirm")) -> str:  # fmt: skip
+                    out: Path = Path("results/confirm"),
+                    prev: dict[str, Any] | None = None) -> str:  # fmt: skip
     """The README's block: one line per claim (its verdict, the primary estimates, and the
     exploratory verdict of the paper protocol's episodes in ``out``'s parent, where one
-    exists), with the run that decided it; the full tables are in verdicts.md."""
-    before = exploratory_verdicts(out.parent)
+    exists), with the run that decided it; the full tables are in verdicts.md.  With
+    ``prev`` (:func:`~auvctl.evaluation.confirm_archive.previous_run`), every verdict that
+    moved since that run also gives its old value."""
+    before = meta["exploratory"] if "exploratory" in meta else exploratory_verdicts(out.parent)
+    words = {h.id: w for h, w, _ in claim_rows(p, comps)}
+    moved = prev is not None and any(
+        prev.get(k, {}).get(i) not in (None, v)
+        for k, now in (("verdicts", words), ("exploratory", before))
+        for i, v in now.items()
+    )  # fmt: skip
     md = [
         f"Decided on {meta['date'][:10]} on sealed episodes (base seed {meta['seed']}, "
         f"{meta['episodes']} per scenario, {meta['heldout_episodes']} per held-out condition;"
@@ -151,8 +178,12 @@ def readme_markdown(p: Protocol, comps: list[Any], meta: dict[str, Any],
             f" {UNITS[c.metric][0]}"
             for c in cs
         )
-        md.append(f"| {h.id} | {h.claim} | **{word}** | {ev} |"
-                  + (f" {before.get(h.id, '-')} |" if before else ""))  # fmt: skip
+        md.append(f"| {h.id} | {h.claim} | {_was(f'**{word}**', _bold(prev), h.id)} | {ev} |"
+                  + (f" {_was(before.get(h.id, '-'), (prev or {}).get('exploratory'), h.id)} |"
+                     if before else ""))  # fmt: skip
+    if prev is not None:
+        md += ["", f"\"was\": the verdict of {_previous_said(prev, out)}, where it differs"
+               + ("." if moved else "; no verdict moved.")]  # fmt: skip
     if "episode_cpu_s" in meta:
         hours = meta["episode_cpu_s"] / 3600
         md += ["", f"The sealed episodes took {hours:.1f} CPU-hours (the sum of their wall "
@@ -170,28 +201,61 @@ HEADLINE_INTRO = (
 
 
 def readme_headline_markdown(head: list[dict[str, Any]], meta: dict[str, Any],
-                             out: Path = Path("results/confirm")) -> str:  # fmt: skip
-    """The README's headline block: :func:`headline_markdown` with its episodes named."""
+                             out: Path = Path("results/confirm"),
+                             prev: dict[str, Any] | None = None,
+                             summary: str = "") -> str:  # fmt: skip
+    """The README's headline block: :func:`headline_markdown` with its episodes named, and
+    with ``prev`` every figure beside the previous sealed run's where it moved; then
+    ``summary`` (:func:`verdict_summary`)."""
+    was = prev.get("headline") if prev else None
     return (
         f"{HEADLINE_INTRO} {meta['episodes']} episodes per scenario, the same for every "
         f"policy (sealed base seed {meta['seed']}; [{out.as_posix()}/headline.md]"
-        f"({out.as_posix()}/headline.md)).\n\n" + headline_markdown(head)
+        f"({out.as_posix()}/headline.md))."
+        + (f' "was": the figure of {_previous_said(prev, out)}, where it moved.' if was else "")
+        + "\n\n"
+        + headline_markdown(head, was)
+        + (f"\n{summary}\n" if summary else "")
     )
 
 
-def headline_markdown(head: list[dict[str, Any]]) -> str:
-    """Every method x scenario: Avoid % (mean over its policies [lowest, highest]) and rudder."""
+def verdict_summary(p: Protocol, comps: list[Any]) -> str:
+    """One paragraph: the claims the sealed episodes supported and refuted, in words, and
+    the inconclusive ones by id (the verdict table has them all)."""
+    by: dict[str, list[Any]] = {"supported": [], "refuted": [], "inconclusive": []}
+    for h, word, _ in claim_rows(p, comps):
+        by.setdefault(word, []).append(h)
+    said = [f"{word}: " + "; ".join(f"{h.claim} ({h.id})" for h in by[word])
+            for word in ("supported", "refuted") if by[word]]  # fmt: skip
+    if by["inconclusive"]:
+        said.append("inconclusive: " + ", ".join(h.id for h in by["inconclusive"]))
+    return "By the confirmatory verdicts below, " + ". ".join(said) + "."
+
+
+def headline_markdown(head: list[dict[str, Any]], was: list[dict[str, Any]] | None = None) -> str:
+    """Every method x scenario: Avoid % (mean over its policies [lowest, highest]) and rudder;
+    with ``was`` (an earlier run's headline rows), each mean beside its earlier value where
+    the two differ as printed (a method or scenario the earlier run lacks: none)."""
     scen = list(dict.fromkeys(h["scenario"] for h in head))
+    old = {(h["method"], h["scenario"]): h for h in was or []}
     md = ["| method | policies | " + " | ".join(f"Avoid % {s}" for s in scen) + " | "
           + " | ".join(f"Rud deg {s}" for s in scen) + " |",
           "|---|---|" + "---|" * (2 * len(scen))]  # fmt: skip
     for m in dict.fromkeys(h["method"] for h in head):
         cells = {h["scenario"]: h for h in head if h["method"] == m}
-        a = [f"{cells[s]['avoid_pct']:.1f} [{cells[s]['avoid_min']:.1f}, "
+
+        prior = {s: old.get((m, s), {}) for s in scen}
+        a = [f"{_fig(cells[s], prior[s], 'avoid_pct', 1)} [{cells[s]['avoid_min']:.1f}, "
              f"{cells[s]['avoid_max']:.1f}]" for s in scen]  # fmt: skip
-        r = [f"{cells[s]['rud_deg']:.0f}" for s in scen]
+        r = [_fig(cells[s], prior[s], "rud_deg", 0) for s in scen]
         md.append(f"| {m} | {cells[scen[0]]['policies']} | " + " | ".join(a + r) + " |")
     return "\n".join(md) + "\n"
+
+
+def _fig(now: dict[str, Any], before: dict[str, Any], key: str, digits: int) -> str:
+    """One headline figure, and its earlier value where it differs as printed."""
+    old = None if before.get(key) is None else {key: f"{before[key]:.{digits}f}"}
+    return _was(f"{now[key]:.{digits}f}", old, key)
 
 
 def write_outputs(

@@ -53,6 +53,7 @@ NOT_IN_EPISODES = frozenset(
         "auvctl.evaluation/blocks.py",
         "auvctl.evaluation/cli.py",
         "auvctl.evaluation/confirm.py",
+        "auvctl.evaluation/confirm_archive.py",
         "auvctl.evaluation/confirm_plan.py",
         "auvctl.evaluation/confirm_report.py",
         "auvctl.evaluation/confirm_stats.py",

@@ -339,7 +339,8 @@ def test_the_readme_block_shows_the_exploratory_verdict_beside_the_confirmatory(
     readme = (ROOT / "README.md").read_text()
     for pid, word in before.items():  # the README's column is this function's
         (row,) = [ln for ln in readme.splitlines() if ln.startswith(f"| {pid} |")]
-        assert row.rstrip(" |").endswith(f"| {word}"), row
+        last = row.rstrip(" |").rsplit("| ", 1)[1]
+        assert last == word or last.startswith(f"{word} (was "), row
 
 
 def test_an_at_least_claim_reads_against_its_target_value():
@@ -350,3 +351,62 @@ def test_an_at_least_claim_reads_against_its_target_value():
         "99 % (cmems-scs)"
     )
     assert _vs("rmpc", "success") == "rmpc" and _vs("60", "time_s") == "60 s"
+
+
+def _decided_run(out: Path, seed: int) -> None:
+    """A decided confirm run of ``seed`` in ``out``, as an older auvctl left it."""
+    (out / "nominal").mkdir(parents=True)
+    (out / "nominal" / "run.json").write_text(json.dumps({"base_seed": seed}))
+    meta = {"seed": seed, "date": "2026-12-21T00:00:00Z", "code_fingerprint": "c0",
+            "weights_digest": "w" * 64, "methods": {}, "episodes": 1,
+            "headline": [{"method": "ppo", "scenario": "static", "policies": 5,
+                          "avoid_pct": 97.0, "avoid_min": 96.0, "avoid_max": 98.0,
+                          "rud_deg": 110.0}]}  # fmt: skip
+    (out / "confirm.json").write_text(json.dumps(meta))
+    (out / "verdicts.md").write_text("old verdicts\n")
+    line = {"seed": seed, "verdicts": {"T1": "refuted", "T2": "inconclusive"}}
+    (out / "history.jsonl").write_text(json.dumps(line) + "\n")
+
+
+def test_new_sealed_inputs_move_the_decided_run_aside_and_the_readme_shows_both(tmp_path):
+    """A change of weights (a new seed) moves the old run to before/SEED, whole, the history
+    stays, and the README blocks give every moved figure and verdict with both values."""
+    from auvctl.errors import UserError
+    from auvctl.evaluation.confirm_archive import folder_seed, move_aside, previous_run
+    from auvctl.evaluation.confirm_report import (
+        headline_markdown,
+        readme_markdown,
+        verdict_summary,
+    )
+
+    out = tmp_path / "confirm"
+    _decided_run(out, 5)
+    assert move_aside(out, 5, print) is None and folder_seed(out) == 5  # same seed: resumes
+    dest = move_aside(out, 6, print)
+    assert dest == out / "before" / "5" and (dest / "nominal" / "run.json").is_file()
+    assert folder_seed(out) is None and (out / "history.jsonl").is_file()
+    assert (dest / "verdicts.md").read_text() == "old verdicts\n"
+    prev = previous_run(out)
+    assert prev["seed"] == 5 and prev["verdicts"] == {"T1": "refuted", "T2": "inconclusive"}
+    now = [{**prev["headline"][0], "avoid_pct": 99.0}]
+    row = headline_markdown(now, prev["headline"]).splitlines()[2]
+    assert "99.0 (was 97.0) [96.0, 98.0]" in row and "| 110 |" in row  # rudder did not move
+    (tmp_path / "draft.toml").write_text(DRAFT)
+    p = load_protocol(tmp_path / "draft.toml")
+    one = {"family": "f", "kind": "superiority", "metric": "success", "a": "ppo", "b": "apf",
+           "condition": "nominal", "delta": 0.01, "se": 0.01, "df": 4.0, "ci": (0.0, 0.02),
+           "margin": 0.0, "p_support": 0.01, "p_refute": 0.9, "power": 0.9, "seeds_a": 5,
+           "seeds_b": 1}  # fmt: skip
+    comps = [cs.Comparison(hypothesis=h, verdict=v, **one)
+             for h, v in (("T1", "supported"), ("T2", "inconclusive"))]  # fmt: skip
+    meta = {"date": "2026-12-22T00:00:00Z", "seed": 6, "episodes": 3, "heldout_episodes": 2,
+            "code_fingerprint": "c1", "weights_digest": "v" * 64, "exploratory": {}}  # fmt: skip
+    block = readme_markdown(p, comps, meta, out, prev)
+    assert "**supported** (was **refuted**)" in block and "| **inconclusive** |" in block
+    assert "before/5/confirm.json" in block
+    summary = verdict_summary(p, comps)
+    assert "supported: ppo avoids more than apf (T1)" in summary and "inconclusive: T2" in summary
+    _decided_run(tmp_path / "again", 5)
+    (tmp_path / "again" / "before" / "5").mkdir(parents=True)  # a clash is refused
+    with pytest.raises(UserError, match="exists already"):
+        move_aside(tmp_path / "again", 6, print)
