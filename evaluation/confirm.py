@@ -65,10 +65,16 @@ def _shipped(p: Protocol) -> list[str]:
     return list(p.seeded)
 
 
+def _run_files(out: Path, name: str) -> list[Path]:
+    """``name`` in this run's episode folders (``nominal/``, ``heldout/*/``; never the runs
+    of earlier sealed inputs moved to ``before/``)."""
+    return sorted([*(out / "nominal").glob(name), *(out / "heldout").glob(f"*/{name}")])
+
+
 def _played(out: Path) -> int:
     """Sealed episodes already in ``out`` (rows of every episodes.csv), which a run resumes."""
     n = 0
-    for f in sorted(out.rglob("episodes.csv")):
+    for f in _run_files(out, "episodes.csv"):
         with f.open() as fh:
             n += max(0, sum(1 for line in fh if line.strip()) - 1)
     return n
@@ -80,7 +86,7 @@ def episode_hours(out: Path) -> float:
     import csv
 
     total = 0.0
-    for f in sorted(out.rglob("timing.csv")):
+    for f in _run_files(out, "timing.csv"):
         with f.open(newline="") as fh:
             total += sum(float(r["episode_wall_s"] or 0.0) for r in csv.DictReader(fh))
     return total / 3600.0
@@ -230,7 +236,7 @@ def secondary(p: Protocol, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def headline(plan: dict[str, list[str]], rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every method x scenario on the sealed episodes: Avoid % and mean rudder (deg) over
     successful episodes, as the mean over the method's policies (its training seeds), with
-    the lowest and highest seed."""
+    the lowest and highest seed; the rudder is None where no policy succeeded."""
     import numpy as np
 
     from auvctl.evaluation.protocol import SCENARIOS
@@ -243,26 +249,28 @@ def headline(plan: dict[str, list[str]], rows: list[dict[str, Any]]) -> list[dic
                 rs = [r for r in rows if r["method"] == pol and r["scenario"] == s]
                 ok = [r["rud_tv_deg"] for r in rs if r["success"]]
                 avoid.append(100.0 * len(ok) / max(len(rs), 1))
-                rud.append(float(np.mean(ok)) if ok else float("nan"))
+                rud += [float(np.mean(ok))] if ok else []
             out.append({"method": m, "scenario": s, "policies": len(pols),
                         "avoid_pct": float(np.mean(avoid)), "avoid_min": min(avoid),
-                        "avoid_max": max(avoid), "rud_deg": float(np.nanmean(rud))})  # fmt: skip
+                        "avoid_max": max(avoid),
+                        "rud_deg": float(np.mean(rud)) if rud else None})  # fmt: skip
     return out
 
 
-def _move_aside(out: Path, seed: int, committed_protocol: bool) -> None:
+def _move_aside(out: Path, seed: int, committed_protocol: bool) -> str | None:
     """A run of other sealed inputs in ``out`` (the weights, code or protocol changed) is
     moved to ``out/before/``, so that the new seed starts anew and the README can show
     both; a draft protocol never moves the committed run: it takes its own ``--out``."""
-    from auvctl.evaluation.confirm_archive import folder_seed, move_aside
+    from auvctl.evaluation.confirm_archive import folder_seed, move_aside, pending_move
 
-    old = folder_seed(out)
+    old = folder_seed(out) or pending_move(out)
     if old is None or old == seed:
-        return
+        return None
     if not committed_protocol:
         raise UserError(f"{out} holds a run of other sealed inputs (seed {old}), which a draft "
                         "protocol never moves aside: give the draft its own --out")  # fmt: skip
-    move_aside(out, seed, print)
+    dest = move_aside(out, seed, print)
+    return None if dest is None else dest.relative_to(out).as_posix()
 
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -341,11 +349,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     inputs = sealed_inputs(models, path)
     out = Path(args.out)
-    _move_aside(out, inputs["seed"], path == PROTOCOL_FILE)
+    plan_methods(p, models)  # every policy there, before anything is moved or played
+    moved = _move_aside(out, inputs["seed"], path.resolve() == PROTOCOL_FILE.resolve())
     t0 = time.time()
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why},
-                 _played(out))  # fmt: skip
+    record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why,
+                  "moved_aside": moved}, _played(out))  # fmt: skip
     run_episodes(p, inputs["seed"], out, models, args.workers, not args.no_progress, print)
     plan = plan_methods(p, models)
     names = [n for v in plan.values() for n in v] + _shipped(p)
@@ -365,8 +374,8 @@ def run(args: argparse.Namespace) -> int:
     head = headline(plan, rows["nominal"])
     meta |= {"headline": head, "verdicts": {h.id: w for h, w, _ in claim_rows(p, comps)},
              "exploratory": exploratory_verdicts(out.parent)}  # fmt: skip
-    write_outputs(out, p, comps, sec, meta, head)
     prev = previous_run(out)
+    write_outputs(out, p, comps, sec, meta, head, prev)
     blocks = {"confirm": readme_markdown(p, comps, meta, out, prev),
               "confirm-headline": readme_headline_markdown(
                   head, meta, out, prev, verdict_summary(p, comps))}  # fmt: skip

@@ -20,9 +20,10 @@ from typing import Any
 from auvctl.errors import UserError
 
 BEFORE = "before"
-#: what a decided (or interrupted) run consists of, moved together
-RUN_FILES = ("nominal", "heldout", "confirm.json", "verdicts.md", "verdicts.csv",
-             "secondary.csv", "headline.md")  # fmt: skip
+#: what a decided (or interrupted) run consists of, moved together, in this order (the files
+#: :func:`folder_seed` reads last)
+RUN_FILES = ("verdicts.md", "verdicts.csv", "secondary.csv", "headline.md", "heldout",
+             "nominal", "confirm.json")  # fmt: skip
 
 
 def folder_seed(out: Path) -> int | None:
@@ -37,22 +38,43 @@ def folder_seed(out: Path) -> int | None:
     return None
 
 
+def pending_move(out: Path) -> int | None:
+    """The seed of a move into ``before/`` that was interrupted before it finished."""
+    parts = sorted((out / BEFORE).glob(".*.partial"))
+    if len(parts) > 1:
+        raise UserError(f"{out / BEFORE} holds {len(parts)} unfinished moves: keep one")
+    try:
+        return int(parts[0].name[1:].split(".")[0]) if parts else None
+    except ValueError:
+        raise UserError(f"{parts[0]}: not a move of auvctl confirm's; move it away") from None
+
+
 def move_aside(out: Path, seed: int, log: Callable[[str], None]) -> Path | None:
     """Move the run of other sealed inputs in ``out`` to ``out/before/ITS_SEED`` (returned);
-    nothing to do (None) when ``out`` holds no run or this seed's.  A decided run whose
-    ``confirm.json`` lacks its headline or verdicts gets them written from its episodes and
-    the history first, so the README can show them beside the new run's."""
-    old = folder_seed(out)
+    nothing to do (None) when ``out`` holds no run or this seed's.  The files go into a
+    staging folder first, its seed files last, and the folder is renamed in one step, so an
+    interrupted move is finished by the next run.  A decided run whose ``confirm.json``
+    lacks its headline or verdicts gets them written from its episodes and the history
+    first, so the README can show them beside the new run's."""
+    old, pending = folder_seed(out), pending_move(out)
+    if old is None:
+        old = pending
     if old is None or old == seed:
         return None
-    dest = out / BEFORE / str(old)
+    if pending not in (None, old):
+        raise UserError(
+            f"{out} holds seed {old}'s run and an unfinished move of seed {pending}'s in "
+            f"{out / BEFORE}: finish or undo that one by hand"
+        )
+    dest, part = out / BEFORE / str(old), out / BEFORE / f".{old}.partial"
     if dest.exists():
         raise UserError(f"{dest} exists already: move it or {out}'s run away by hand first")
     _complete(out, old)
-    dest.mkdir(parents=True)
-    for name in RUN_FILES:
+    part.mkdir(parents=True, exist_ok=True)
+    for name in RUN_FILES:  # the seed's files (nominal/, confirm.json) last
         if (out / name).exists() or (out / name).is_symlink():
-            (out / name).rename(dest / name)
+            (out / name).rename(part / name)
+    part.rename(dest)
     log(f"confirm: the sealed inputs changed since the run of seed {old} in {out}; its "
         f"episodes and verdicts moved to {dest} (the history keeps every run)")  # fmt: skip
     return dest
@@ -60,7 +82,9 @@ def move_aside(out: Path, seed: int, log: Callable[[str], None]) -> Path | None:
 
 def _complete(out: Path, seed: int) -> None:
     """Write a decided run's headline and claim verdicts into its ``confirm.json`` where an
-    older ``auvctl`` left them out."""
+    older ``auvctl`` left them out (atomically: a move interrupted here starts again)."""
+    import os
+
     from auvctl.evaluation.confirm import _rows, headline
     from auvctl.evaluation.confirm_report import history
 
@@ -77,7 +101,9 @@ def _complete(out: Path, seed: int) -> None:
         plan = meta["methods"]
         names = [n for pols in plan.values() for n in pols]
         meta["headline"] = headline(plan, _rows(out / "nominal", names, meta["episodes"]))
-    path.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    tmp = path.with_name(".confirm.json.tmp")
+    tmp.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
 
 
 def previous_run(out: Path) -> dict[str, Any] | None:

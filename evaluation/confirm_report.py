@@ -208,13 +208,19 @@ def readme_headline_markdown(head: list[dict[str, Any]], meta: dict[str, Any],
     with ``prev`` every figure beside the previous sealed run's where it moved; then
     ``summary`` (:func:`verdict_summary`)."""
     was = prev.get("headline") if prev else None
+    table = headline_markdown(head, was)
+    said = ""
+    if was:
+        said = f' "was": the figure of {_previous_said(prev, out)}' + (
+            ", where it moved." if "(was " in table else "; no figure moved."
+        )
     return (
         f"{HEADLINE_INTRO} {meta['episodes']} episodes per scenario, the same for every "
         f"policy (sealed base seed {meta['seed']}; [{out.as_posix()}/headline.md]"
         f"({out.as_posix()}/headline.md))."
-        + (f' "was": the figure of {_previous_said(prev, out)}, where it moved.' if was else "")
+        + said
         + "\n\n"
-        + headline_markdown(head, was)
+        + table
         + (f"\n{summary}\n" if summary else "")
     )
 
@@ -234,8 +240,9 @@ def verdict_summary(p: Protocol, comps: list[Any]) -> str:
 
 def headline_markdown(head: list[dict[str, Any]], was: list[dict[str, Any]] | None = None) -> str:
     """Every method x scenario: Avoid % (mean over its policies [lowest, highest]) and rudder;
-    with ``was`` (an earlier run's headline rows), each mean beside its earlier value where
-    the two differ as printed (a method or scenario the earlier run lacks: none)."""
+    with ``was`` (an earlier run's headline rows), each mean (not the seed range) beside its
+    earlier value where the two differ as printed (a method or scenario the earlier run
+    lacks: none)."""
     scen = list(dict.fromkeys(h["scenario"] for h in head))
     old = {(h["method"], h["scenario"]): h for h in was or []}
     md = ["| method | policies | " + " | ".join(f"Avoid % {s}" for s in scen) + " | "
@@ -252,17 +259,23 @@ def headline_markdown(head: list[dict[str, Any]], was: list[dict[str, Any]] | No
     return "\n".join(md) + "\n"
 
 
+def _num(x: float | None, digits: int) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
 def _fig(now: dict[str, Any], before: dict[str, Any], key: str, digits: int) -> str:
-    """One headline figure, and its earlier value where it differs as printed."""
-    old = None if before.get(key) is None else {key: f"{before[key]:.{digits}f}"}
-    return _was(f"{now[key]:.{digits}f}", old, key)
+    """One headline figure ("-" where none), and its earlier value where it differs as
+    printed."""
+    old = {key: _num(before[key], digits)} if key in before else None
+    return _was(_num(now[key], digits), old, key)
 
 
 def write_outputs(
     out: Path, p: Protocol, comps: list[Any], sec: list[dict[str, Any]], meta: dict[str, Any],
-    head: list[dict[str, Any]] | None = None,
+    head: list[dict[str, Any]] | None = None, prev: dict[str, Any] | None = None,
 ) -> None:  # fmt: skip
-    """verdicts.md / .csv, secondary.csv, headline.md and confirm.json in ``out``."""
+    """verdicts.md / .csv, secondary.csv, headline.md (with ``prev``'s figures where they
+    moved) and confirm.json in ``out``."""
     from auvctl.provenance import git_commit
 
     meta = {**meta, "git_commit": git_commit()}
@@ -277,7 +290,8 @@ def write_outputs(
             w.writerows(sec)
     (out / "confirm.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     if head:
-        (out / "headline.md").write_text(HEADLINE_INTRO + "\n\n" + headline_markdown(head))
+        was = prev.get("headline") if prev else None
+        (out / "headline.md").write_text(HEADLINE_INTRO + "\n\n" + headline_markdown(head, was))
     (out / "verdicts.md").write_text(verdicts_markdown(p, comps, sec, meta) + history_markdown(out))
 
 
@@ -290,8 +304,9 @@ def _history_line(meta: dict[str, Any], **extra: Any) -> None:
         "code_fingerprint": meta["code_fingerprint"], "weights_digest": meta["weights_digest"],
         "protocol_digest": meta["protocol_digest"], "episodes": meta["episodes"], **extra,
     }  # fmt: skip
-    if meta.get("why"):
-        line["why"] = meta["why"]
+    for key in ("why", "moved_aside"):
+        if meta.get(key):
+            line[key] = meta[key]
     out.mkdir(parents=True, exist_ok=True)
     with (out / "history.jsonl").open("a") as fh:
         fh.write(json.dumps(line, sort_keys=True) + "\n")
@@ -326,7 +341,9 @@ def _note(r: dict[str, Any]) -> str:
     if r.get("aborted"):
         return f" aborted: {r['aborted']}"
     if r.get("started"):
-        return f" started (resuming {r.get('resumed_episodes', 0)} sealed episodes){why}"
+        moved = f"; the earlier run moved to {r['moved_aside']}" if r.get("moved_aside") else ""
+        return (f" started (resuming {r.get('resumed_episodes', 0)} sealed episodes{moved})"
+                f"{why}")  # fmt: skip
     return why
 
 

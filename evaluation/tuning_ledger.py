@@ -182,7 +182,7 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
     lines = [
         "| method | counted trials | complete | pruned | hand-tuned history (of them) | "
         "env-steps a trial | CPU-hours of the trials | CPU s per finished trial | "
-        f"evaluations a finished trial reports (pruning from the {PRUNE_FROM}rd) | "
+        f"evaluations a finished trial reports (pruned from evaluation {PRUNE_FROM} on) | "
         "code versions of the trials | history's training (M env-steps, CPU not recorded) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]

@@ -48,7 +48,7 @@ def test_the_readme_headline_is_the_confirmatory_table_on_its_first_screen():
     (every method x scenario on the sealed episodes), before any history or how-to."""
     text = (ROOT / "README.md").read_text()
     table = (RESULTS / "confirm" / "headline.md").read_text().split("\n\n", 1)[1]
-    assert block(text, "confirm-headline").endswith(table), "run make confirm"
+    assert f"\n\n{table}" in block(text, "confirm-headline"), "run make confirm"
     assert text.index("<!-- confirm-headline:start") < text.index("## Compare your own")
     assert "<!-- headline:start" not in text  # the exploratory table lives in docs/results.md
 

@@ -77,7 +77,8 @@ def test_the_committed_results_were_made_by_this_code():
     from auvctl.evaluation.compare import code_fingerprint
 
     root = Path(__file__).resolve().parents[1] / "results"
-    metas = sorted(root.glob("**/run.json"))
+    metas = sorted(m for m in root.glob("**/run.json")
+                   if "before" not in m.relative_to(root).parts[:2])  # fmt: skip
     assert metas, "results/ holds no compare folder"
     code = code_fingerprint()
     stale = [str(m.parent.relative_to(root)) for m in metas

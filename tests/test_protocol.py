@@ -410,3 +410,49 @@ def test_new_sealed_inputs_move_the_decided_run_aside_and_the_readme_shows_both(
     (tmp_path / "again" / "before" / "5").mkdir(parents=True)  # a clash is refused
     with pytest.raises(UserError, match="exists already"):
         move_aside(tmp_path / "again", 6, print)
+
+
+def test_an_interrupted_move_is_finished_and_moved_episodes_are_not_this_runs(tmp_path):
+    """A move killed half-way (its seed files still in place, or all moved but the folder
+    not yet renamed) is finished by the next run; the new run counts none of the moved
+    episodes as its own."""
+    from auvctl.evaluation.confirm import _played, episode_hours
+    from auvctl.evaluation.confirm_archive import folder_seed, move_aside, pending_move
+
+    out = tmp_path / "confirm"
+    _decided_run(out, 5)
+    (out / "nominal" / "episodes.csv").write_text("method\nppo\nppo\n")
+    (out / "nominal" / "timing.csv").write_text("episode_wall_s\n3600\n")
+    assert _played(out) == 2 and episode_hours(out) == 1.0
+    part = out / "before" / ".5.partial"
+    part.mkdir(parents=True)
+    (out / "verdicts.md").rename(part / "verdicts.md")  # killed after the first file
+    assert folder_seed(out) == 5 and pending_move(out) == 5
+    assert move_aside(out, 6, print) == out / "before" / "5" and not part.exists()
+    assert (out / "before" / "5" / "verdicts.md").is_file() and _played(out) == 0
+    assert episode_hours(out) == 0.0
+    _decided_run(tmp_path / "b", 5)
+    part = tmp_path / "b" / "before" / ".5.partial"
+    part.mkdir(parents=True)
+    for name in ("nominal", "confirm.json", "verdicts.md"):  # killed before the rename
+        (tmp_path / "b" / name).rename(part / name)
+    assert folder_seed(tmp_path / "b") is None and pending_move(tmp_path / "b") == 5
+    assert move_aside(tmp_path / "b", 6, print) == tmp_path / "b" / "before" / "5"
+
+
+def test_a_moved_runs_summaries_are_committed_and_its_episodes_are_not():
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+
+    def ignored(rel: str) -> bool:
+        args = ["git", "-C", str(ROOT), "check-ignore", "-q", "--no-index", rel]
+        return subprocess.run(args, check=False).returncode == 0
+
+    moved = "results/confirm/before/5"
+    assert ignored(f"{moved}/nominal/episodes.csv") and ignored(f"{moved}/heldout")
+    assert ignored(f"{moved}/nominal") and ignored("results/confirm/before/.5.partial/x")
+    for name in ("confirm.json", "verdicts.md", "verdicts.csv", "headline.md"):
+        assert not ignored(f"{moved}/{name}"), name
