@@ -139,12 +139,22 @@ def _recorded_budget(study: Any, method: str) -> dict[str, Any] | None:
     return trial_budget(TuneSettings(methods=(method,), fraction=frac, **keep), method)
 
 
-def _sampler_seed(seed: int, method: str) -> int:
-    return (seed * 1_000_003 + zlib.crc32(method.encode())) % 2**31
+def _sampler_seed(seed: int, method: str, loop: int = 0, start: int = 0) -> int:
+    """The sampler's seed of trial loop ``loop`` opening a study that holds ``start`` trials:
+    the same history and loop give the same proposals, while parallel loops and resumed
+    ones draw their own (one seed for all would propose the same settings twice)."""
+    return zlib.crc32(f"{seed}:{method}:{loop}:{start}".encode()) % 2**31
 
 
-def open_study(settings: TuneSettings, method: str) -> Any:
-    """The study of ``method`` in the storage (created, with its first trials enqueued)."""
+def _sampler(seed: int) -> Any:
+    import optuna
+
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=8, multivariate=True)
+
+
+def open_study(settings: TuneSettings, method: str, loop: int = 0) -> Any:
+    """The study of ``method`` in the storage (created, with its first trials enqueued), its
+    sampler seeded for trial loop ``loop`` (:func:`_sampler_seed`)."""
     import warnings
 
     import optuna
@@ -166,11 +176,11 @@ def open_study(settings: TuneSettings, method: str) -> Any:
         study_name=method,
         direction="maximize",
         load_if_exists=True,
-        sampler=optuna.samplers.TPESampler(
-            seed=_sampler_seed(settings.seed, method), n_startup_trials=8, multivariate=True
-        ),
+        sampler=_sampler(_sampler_seed(settings.seed, method, loop)),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=PRUNE_FROM),
     )
+    start = len(study.get_trials(deepcopy=False))
+    study.sampler = _sampler(_sampler_seed(settings.seed, method, loop, start))
     budget = trial_budget(settings, method)
     if method not in names:
         study.set_user_attr("budget", budget)
@@ -207,15 +217,16 @@ def _seed_study(study: Any, settings: TuneSettings, family: str) -> None:
 
 
 def counted(study: Any, settings: TuneSettings) -> int:
-    """Trials that count against the budget: finished or pruned, plus the out-of-space
-    hand-tuned history."""
+    """Trials that count against the budget: the distinct settings that finished or were
+    pruned (a setting tried again counts once), plus the out-of-space hand-tuned history."""
     from optuna.trial import TrialState
 
     from auvctl.evaluation.tuning_history import out_of_space_history
 
     done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
+    distinct = {json.dumps(t.params, sort_keys=True) for t in done}
     extra = len(out_of_space_history(study.study_name)) if settings.history else 0
-    return len(done) + extra
+    return len(distinct) + extra
 
 
 def _train(
@@ -337,10 +348,10 @@ def run_trial(study: Any, s: TuneSettings, log: Callable[[str], None]) -> None:
     study.optimize(objective, n_trials=1, catch=(), callbacks=[pruned], gc_after_trial=True)
 
 
-def work_loop(s: TuneSettings, log: Callable[[str], None] = print) -> int:
+def work_loop(s: TuneSettings, log: Callable[[str], None] = print, loop: int = 0) -> int:
     """Round-robin over the methods until each has ``s.trials`` counted trials; returns the
-    trials this loop ran."""
-    studies = {m: open_study(s, m) for m in s.methods}
+    trials this loop (number ``loop`` of ``--workers``) ran."""
+    studies = {m: open_study(s, m, loop) for m in s.methods}
     t0, ran = time.time(), 0
     while True:
         left = {m: s.trials - counted(st, s) for m, st in studies.items()}
@@ -367,7 +378,7 @@ def _hms(sec: float) -> str:
 
 def _worker(s: TuneSettings, index: int) -> int:
     """One loop of ``--workers``; its lines carry its index."""
-    return work_loop(s, lambda m: print(f"[worker {index}] {m}", flush=True))
+    return work_loop(s, lambda m: print(f"[worker {index}] {m}", flush=True), index)
 
 
 def run_workers(s: TuneSettings, workers: int, executor: str, address: str | None) -> int:

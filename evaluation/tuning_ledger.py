@@ -69,20 +69,29 @@ def _r(v: Any) -> Any:
 
 
 def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) -> dict[str, Any]:
-    """Counted trials (finished, pruned, out-of-space history), the steps a trial trains and
-    the CPU of one method (in all, and per finished trial, whose mean the methods' budgets
-    are sized to match); the history's CPU is not known, its training steps are counted."""
-    counted = [r for r in rows if r["state"] in ("complete", "pruned", "history")]
+    """Counted trials (the distinct settings finished or pruned, and the out-of-space
+    history), the repeats of a setting (run, not counted), the steps a trial trains and the
+    CPU of one method (in all, repeats included, and per finished trial, whose mean the
+    methods' budgets are sized to match); the history's CPU is not known, its training
+    steps are counted."""
+    ran = [r for r in rows if r["state"] in ("complete", "pruned")]
+    counted, seen = [], set()
+    for r in ran:  # a setting tried again (the same parameters) counts once
+        if r["params"] not in seen:
+            counted.append(r)
+            seen.add(r["params"])
+    repeats = len(ran) - len(counted)
+    counted += [r for r in rows if r["state"] == "history"]
     hist = [r for r in counted if str(r["source"]).startswith("history")]
-    cpu = sum(float(r["cpu_s"]) for r in counted if r["cpu_s"] != "")
+    cpu = sum(float(r["cpu_s"]) for r in ran if r["cpu_s"] != "")
     done = [float(r["cpu_s"]) for r in rows if r["state"] == "complete" and r["cpu_s"] != ""]
-    run = [r for r in counted if r["state"] != "history"]
-    codes = {r["code"] or "unrecorded" for r in run}
+    codes = {r["code"] or "unrecorded" for r in ran}
     hist_steps = sum(int(r["steps"] or 0) for r in hist if r["state"] == "history")
     evals = [int(r["evaluations"]) for r in rows if r["state"] == "complete"]
     return {
         "method": method,
         "trials": len(counted),
+        "repeats": repeats,
         "complete": sum(r["state"] == "complete" for r in rows),
         "pruned": sum(r["state"] == "pruned" for r in rows),
         "history_trials": len(hist),
@@ -180,11 +189,12 @@ def write_ledger(storage: str, out: Path) -> None:
 def budget_markdown(budget: list[dict[str, Any]]) -> str:
     """The budget table (README, docs/tuning.md)."""
     lines = [
-        "| method | counted trials | complete | pruned | hand-tuned history (of them) | "
+        "| method | counted trials | repeated settings (run, not counted) | complete | pruned | "
+        "hand-tuned history (of the counted) | "
         "env-steps a trial | CPU-hours of the trials | CPU s per finished trial | "
         f"evaluations a finished trial reports (pruned from evaluation {PRUNE_FROM} on) | "
         "code versions of the trials | history's training (M env-steps, CPU not recorded) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for b in budget:
         steps = f"{int(b['trial_steps']):,}" if b["trial_steps"] != "" else "-"
@@ -192,7 +202,8 @@ def budget_markdown(budget: list[dict[str, Any]]) -> str:
         ev = b.get("evaluations", "")
         ev = "-" if ev == "" else f"{ev}" + (" (never pruned)" if ev < PRUNE_FROM else "")
         lines.append(
-            f"| {b['method']} | {b['trials']} | {b['complete']} | {b['pruned']} | "
+            f"| {b['method']} | {b['trials']} | {b.get('repeats', 0)} | {b['complete']} | "
+            f"{b['pruned']} | "
             f"{b['history_trials']} | {steps} | {b['cpu_hours']:.2f} | {per} | {ev} | "
             f"{b['code_versions'] or '-'} | {b['history_steps_m']:g} |"
         )

@@ -165,10 +165,42 @@ def test_the_budget_table_says_which_methods_the_pruner_cannot_reach():
     from auvctl.evaluation.tuning_ledger import budget_markdown, budget_row
 
     def rows(evaluations: int) -> list[dict]:
-        return [{"state": "complete", "source": "tpe", "cpu_s": 10.0, "code": "c",
+        return [{"state": "complete", "source": "tpe", "cpu_s": 10.0, "code": "c", "params": "{}",
                  "steps": 1, "evaluations": evaluations}]  # fmt: skip
 
     few, many = budget_row("td3", rows(PRUNE_FROM - 1), 1), budget_row("ppo", rows(9), 1)
     assert (few["evaluations"], many["evaluations"]) == (PRUNE_FROM - 1, 9)
     table = budget_markdown([few, many]).splitlines()
     assert "(never pruned)" in table[2] and "(never pruned)" not in table[3]
+
+
+def test_parallel_and_resumed_loops_propose_their_own_settings_repeatably(tmp_path):
+    """Trial loops seeded alike would propose the same settings twice (two workers, or a
+    resumed loop redrawing its first samples); each loop's proposals are its own, and the
+    same loop on the same history proposes the same."""
+    pytest.importorskip("optuna")
+    pytest.importorskip("torch")  # the trainers' default budgets
+    from auvctl.evaluation.search_space import suggest
+    from auvctl.evaluation.tune import TuneSettings, open_study
+
+    def proposal(name: str, loop: int) -> dict:
+        s = TuneSettings(methods=("capf-td3",), storage=str(tmp_path / f"{name}.db"),
+                         history=False)  # fmt: skip
+        study = open_study(s, "capf-td3", loop)
+        study.tell(study.ask(), 1.0)  # the enqueued defaults
+        return suggest(study.ask(), "capf-td3")
+
+    assert proposal("a", 0) == proposal("b", 0)
+    assert proposal("c", 1) != proposal("d", 0)
+
+
+def test_a_setting_tried_again_counts_once(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from auvctl.evaluation.tune import TuneSettings, counted
+
+    s = TuneSettings(methods=("ppo",), history=False, storage=str(tmp_path / "s.db"))
+    study = optuna.create_study(storage=f"sqlite:///{s.storage}", study_name="ppo")
+    dist = {"lr": optuna.distributions.FloatDistribution(1e-4, 1e-3)}
+    for lr in (3e-4, 3e-4, 5e-4):
+        study.add_trial(optuna.trial.create_trial(params={"lr": lr}, distributions=dist, value=1))
+    assert counted(study, s) == 2
