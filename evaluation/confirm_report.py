@@ -226,16 +226,16 @@ def readme_headline_markdown(head: list[dict[str, Any]], meta: dict[str, Any],
 
 
 def verdict_summary(p: Protocol, comps: list[Any]) -> str:
-    """One paragraph: the claims the sealed episodes supported and refuted, in words, and
-    the inconclusive ones by id (the verdict table has them all)."""
+    """A list: the claims the sealed episodes supported and refuted, in words, and the
+    inconclusive ones by id (the verdict table has them all)."""
     by: dict[str, list[Any]] = {"supported": [], "refuted": [], "inconclusive": []}
     for h, word, _ in claim_rows(p, comps):
         by.setdefault(word, []).append(h)
-    said = [f"{word}: " + "; ".join(f"{h.claim} ({h.id})" for h in by[word])
+    said = [f"- **{word}**: " + "; ".join(f"{h.claim} ({h.id})" for h in by[word])
             for word in ("supported", "refuted") if by[word]]  # fmt: skip
     if by["inconclusive"]:
-        said.append("inconclusive: " + ", ".join(h.id for h in by["inconclusive"]))
-    return "By the confirmatory verdicts below, " + ". ".join(said) + "."
+        said.append("- **inconclusive**: " + ", ".join(h.id for h in by["inconclusive"]))
+    return "By the confirmatory verdicts below:\n\n" + "\n".join(said)
 
 
 def headline_markdown(head: list[dict[str, Any]], was: list[dict[str, Any]] | None = None) -> str:

@@ -405,7 +405,8 @@ def test_new_sealed_inputs_move_the_decided_run_aside_and_the_readme_shows_both(
     assert "**supported** (was **refuted**)" in block and "| **inconclusive** |" in block
     assert "before/5/confirm.json" in block
     summary = verdict_summary(p, comps)
-    assert "supported: ppo avoids more than apf (T1)" in summary and "inconclusive: T2" in summary
+    assert "**supported**: ppo avoids more than apf (T1)" in summary
+    assert "- **inconclusive**: T2" in summary
     _decided_run(tmp_path / "again", 5)
     (tmp_path / "again" / "before" / "5").mkdir(parents=True)  # a clash is refused
     with pytest.raises(UserError, match="exists already"):
