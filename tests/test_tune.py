@@ -174,6 +174,7 @@ def test_the_budget_table_says_which_methods_the_pruner_cannot_reach():
     assert "(never pruned)" in table[2] and "(never pruned)" not in table[3]
 
 
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage")
 def test_parallel_and_resumed_loops_propose_their_own_settings_repeatably(tmp_path):
     """Trial loops seeded alike would propose the same settings twice (two workers, or a
     resumed loop redrawing its first samples); each loop's proposals are its own, and the
