@@ -179,3 +179,18 @@ def test_the_documentation_site_builds_strictly(tmp_path):
     api = (tmp_path / "api" / "index.html").read_text()
     for name in ("AUVAvoidEnv", "Controller", "resolve", "run_compare"):
         assert name in api
+
+
+PROSE_MARK = re.compile(r"<!-- prose figures of results (\w+) -->")
+
+
+def test_figures_quoted_in_prose_are_of_the_committed_results():
+    """A page whose prose quotes figures of results/ names the results they were read from
+    (results/run.json's experiment hash); when results/ is made anew (new code or weights)
+    the mark no longer matches, and the prose has to be read again against the new tables."""
+    want = json.loads((RESULTS / "run.json").read_text())["experiment_hash"]
+    marked = {p.name: PROSE_MARK.search(p.read_text()) for p in PAGES}
+    marked = {k: m.group(1) for k, m in marked.items() if m}
+    assert {"results.md", "robustness.md", "hdao.md"} <= set(marked)
+    stale = sorted(k for k, v in marked.items() if v != want)
+    assert not stale, f"{stale}: prose figures of other results than results/ ({want})"
