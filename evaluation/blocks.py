@@ -30,7 +30,7 @@ from auvctl.evaluation.reproduction import END as REPRODUCTION_END
 from auvctl.evaluation.reproduction import START as REPRODUCTION_START
 
 __all__ = ["MARKERS", "bench_markdown", "block", "headline_markdown", "read_targets",
-           "update_blocks", "write_targets"]  # fmt: skip
+           "shield_markdown", "update_blocks", "write_targets"]  # fmt: skip
 
 _WRITER = "(written by `auvctl report results --readme FILE`)"
 #: block name -> (start marker, end marker)
@@ -43,6 +43,7 @@ MARKERS: dict[str, tuple[str, str]] = {
     "confirm-headline": (
         "<!-- confirm-headline:start (written by `auvctl confirm --readme FILE`) -->",
         "<!-- confirm-headline:end -->"),
+    "shield": (f"<!-- shield:start {_WRITER} -->", "<!-- shield:end -->"),
     "budget": ("<!-- budget:start (written by `auvctl tune --ledger DIR --readme FILE`) -->",
                "<!-- budget:end -->"),
 }  # fmt: skip
@@ -145,6 +146,48 @@ def headline_markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> st
             r = by.get((m, s))
             cells += [_int(r["avoid_pct"]), _int(r["rud_tv_deg_mean"])] if r else ["-", "-"]
         out.append(f"| {paper.LABELS.get(m, m)} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def shield_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    """Every learned method alone and under the safety layer (``METHOD+shield``) on the
+    same episodes (``results/shield``'s episodes): Avoid %, mean total rudder variation
+    over the successful runs (deg) and the share of steps the fallback flew, per scenario
+    (static / low-speed / high-speed)."""
+    import json
+
+    def cells(method: str, key: str) -> str:
+        vals = []
+        for s in SCENARIOS:
+            rs = [r for r in rows if r["method"] == method and r["scenario"] == s]
+            if key == "avoid":
+                v = 100.0 * sum(bool(r["success"]) for r in rs) / len(rs) if rs else None
+            elif key == "rud":
+                ok = [float(r["rud_tv_deg"]) for r in rs if r["success"]]
+                v = sum(ok) / len(ok) if ok else None
+            else:
+                sh = [json.loads(r["controller_stats"] or "{}").get("shield_share") for r in rs]
+                sh = [float(x) for x in sh if x is not None]
+                v = 100.0 * sum(sh) / len(sh) if sh else None
+            vals.append(_int(v) if key != "share" else ("-" if v is None else f"{v:.1f}"))
+        return " / ".join(vals)
+
+    names = list(dict.fromkeys(r["method"] for r in rows))
+    pairs = [m for m in names if not m.endswith("+shield") and f"{m}+shield" in names]
+    out = [
+        f"On the same {meta.get('runs', '?')} episodes per scenario (base seed "
+        f"{meta.get('base_seed', '?')}; `results/shield/`), static / low-speed / high-speed: "
+        "Avoid %, total rudder variation (deg, mean over the successful runs) and the share "
+        "of steps the fallback flew (%).",
+        "",
+        "| method | Avoid % alone | Avoid % under the layer | Rud deg alone | "
+        "Rud deg under the layer | fallback's share of steps, % |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in pairs:
+        sh = f"{m}+shield"
+        out.append(f"| {paper.LABELS.get(m, m)} | {cells(m, 'avoid')} | {cells(sh, 'avoid')} | "
+                   f"{cells(m, 'rud')} | {cells(sh, 'rud')} | {cells(sh, 'share')} |")  # fmt: skip
     return "\n".join(out) + "\n"
 
 

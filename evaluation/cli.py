@@ -245,7 +245,7 @@ def _methods(text: str, known: list[str], seeded: list[str]) -> list[str]:
 
 
 #: the blocks ``auvctl report --readme`` writes
-REPORT_BLOCKS = ("headline", "reproduction", "bench")
+REPORT_BLOCKS = ("headline", "reproduction", "bench", "shield")
 
 
 def register_report(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -275,7 +275,10 @@ def run_report_cli(args: argparse.Namespace) -> int:
     if not folder.is_dir():
         raise UserError(f"{folder} is not a folder written by auvctl compare")
     # checked before anything is written, against the blocks this folder can fill
-    names = REPORT_BLOCKS if (folder / "bench.json").exists() else REPORT_BLOCKS[:2]
+    names = REPORT_BLOCKS[:2] + tuple(
+        n for n, f in (("bench", "bench.json"), ("shield", "shield/episodes.csv"))
+        if (folder / f).exists()
+    )  # fmt: skip
     texts = read_targets(args.readme, names)
     if args.html:
         try:
@@ -307,6 +310,13 @@ def run_report_cli(args: argparse.Namespace) -> int:
             except ValueError:
                 raise UserError(f"{bench} is not a bench file (auvctl bench all --out)") from None
             blocks["bench"] = bench_markdown(data)
+        shield = folder / "shield"
+        if (shield / "episodes.csv").exists():
+            from auvctl.evaluation.blocks import shield_markdown
+            from auvctl.evaluation.report import load_episodes
+
+            rows = load_episodes(shield)
+            blocks["shield"] = shield_markdown(rows, read_run_json(shield / "run.json"))
         write_targets(texts, blocks, "report")
     return 0
 

@@ -80,6 +80,28 @@ def test_the_results_page_shows_the_committed_reproduction_and_bench_tables():
     assert block(text, "bench") == bench_markdown(json.loads(bench.read_text()))
 
 
+def test_the_safety_layer_table_is_every_learned_method_alone_and_under_it():
+    """docs/results.md's shield block is what `auvctl report results --readme` writes from
+    results/shield: one row per learned method, its figures alone and under the layer."""
+    from auvctl.evaluation.blocks import shield_markdown
+    from auvctl.evaluation.report import load_episodes
+
+    shield = RESULTS / "shield"
+    want = shield_markdown(load_episodes(shield), json.loads((shield / "run.json").read_text()))
+    assert block((ROOT / "docs" / "results.md").read_text(), "shield") == want, "make results"
+    rows = [r for r in want.splitlines() if r.startswith("| ") and "method" not in r]
+    methods = json.loads((shield / "run.json").read_text())["methods"]
+    assert len(rows) == len(methods) // 2 and all(r.count(" / ") == 10 for r in rows)
+    fake = [{"method": m, "scenario": s, "success": ok, "rud_tv_deg": 100.0 + 10 * ok,
+             "controller_stats": '{"shield_share": 0.05}' if "+" in m else ""}
+            for m in ("x", "x+shield") for s in ("static", "low-speed", "high-speed")
+            for ok in (m == "x+shield", True)]  # fmt: skip
+    row = shield_markdown(fake, {}).splitlines()[-1]
+    want_row = ["x", "50 / 50 / 50", "100 / 100 / 100", "110 / 110 / 110", "110 / 110 / 110",
+                "5.0 / 5.0 / 5.0"]  # fmt: skip
+    assert row == "| " + " | ".join(want_row) + " |"
+
+
 def test_update_blocks_replaces_only_what_is_marked():
     start, end = MARKERS["headline"]
     text = f"intro\n{start}\nold\n{end}\nrest\n"
