@@ -153,6 +153,8 @@ ledger: setup
 	$(VENV)/bin/auvctl tune --ledger results/tuning --storage $(TUNE_STORAGE) --readme README.md
 
 # The confirmatory protocol (docs/protocol.md): sealed episodes, resumable; every run is
-# appended to results/confirm/history.jsonl
+# appended to results/confirm/history.jsonl.  NEW=1 starts a run on new sealed inputs
+# (retrained weights, other code): the decided run moves to results/confirm/before/SEED
 confirm: setup
-	$(VENV)/bin/auvctl confirm --out results/confirm --readme README.md $(if $(WHY),--why "$$WHY")
+	$(VENV)/bin/auvctl confirm --out results/confirm --readme README.md $(if $(WHY),--why "$$WHY") \
+	  $(if $(NEW),--new-run)

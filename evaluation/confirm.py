@@ -257,20 +257,47 @@ def headline(plan: dict[str, list[str]], rows: list[dict[str, Any]]) -> list[dic
     return out
 
 
-def _move_aside(out: Path, seed: int, committed_protocol: bool) -> str | None:
+def _move_aside(out: Path, inputs: dict[str, Any], committed_protocol: bool,
+                new_run: bool) -> str | None:  # fmt: skip
     """A run of other sealed inputs in ``out`` (the weights, code or protocol changed) is
-    moved to ``out/before/``, so that the new seed starts anew and the README can show
-    both; a draft protocol never moves the committed run: it takes its own ``--out``."""
+    moved to ``out/before/`` when ``new_run`` says so, so that the new seed starts anew and
+    the README can show both; without it the run is refused (a new run plays every sealed
+    episode again: hours, and a look that the history keeps). A draft protocol never moves
+    the committed run: it takes its own ``--out``."""
     from auvctl.evaluation.confirm_archive import folder_seed, move_aside, pending_move
 
+    seed = inputs["seed"]
     old = folder_seed(out) or pending_move(out)
     if old is None or old == seed:
         return None
     if not committed_protocol:
         raise UserError(f"{out} holds a run of other sealed inputs (seed {old}), which a draft "
                         "protocol never moves aside: give the draft its own --out")  # fmt: skip
+    if not new_run:
+        changed = _changed(out, inputs)
+        raise UserError(
+            f"{out} holds the run of seed {old}, and the {changed} changed since, which seals "
+            "new episodes: rerun with --new-run (make confirm NEW=1) to move that run aside "
+            "and play them (hours)"
+        )
     dest = move_aside(out, seed, print)
     return None if dest is None else dest.relative_to(out).as_posix()
+
+
+def _changed(out: Path, inputs: dict[str, Any]) -> str:
+    """Which sealed inputs differ from those of ``out``'s decided run ("weights and code")."""
+    import json
+
+    try:
+        made = json.loads((out / "confirm.json").read_text())
+    except (OSError, ValueError):
+        return "sealed inputs"
+    names = {"weights_digest": "weights", "code_fingerprint": "code",
+             "protocol_digest": "protocol"}  # fmt: skip
+    diff = [word for key, word in names.items() if made.get(key) != inputs.get(key)]
+    return " and ".join([", ".join(diff[:-1]), diff[-1]] if len(diff) > 1 else diff) or (
+        "sealed inputs"
+    )
 
 
 def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -298,6 +325,13 @@ def register(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]
         metavar="TEXT",
         help="one line on why this run is made, kept in its history lines (for example a "
         "rerun that only re-renders decided episodes)",
+    )
+    sp.add_argument(
+        "--new-run",
+        action="store_true",
+        help="start a run on new sealed inputs (other weights, code or protocol than the "
+        "run in --out was decided on): that run is moved aside to --out/before/SEED and new "
+        "sealed episodes are played (hours); without it such a run is refused",
     )
     sp.add_argument(
         "--plan",
@@ -350,7 +384,7 @@ def run(args: argparse.Namespace) -> int:
     inputs = sealed_inputs(models, path)
     out = Path(args.out)
     plan_methods(p, models)  # every policy there, before anything is moved or played
-    moved = _move_aside(out, inputs["seed"], path.resolve() == PROTOCOL_FILE.resolve())
+    moved = _move_aside(out, inputs, path.resolve() == PROTOCOL_FILE.resolve(), args.new_run)
     t0 = time.time()
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why,

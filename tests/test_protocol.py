@@ -457,3 +457,31 @@ def test_a_moved_runs_summaries_are_committed_and_its_episodes_are_not():
     assert ignored(f"{moved}/nominal") and ignored("results/confirm/before/.5.partial/x")
     for name in ("confirm.json", "verdicts.md", "verdicts.csv", "headline.md"):
         assert not ignored(f"{moved}/{name}"), name
+
+
+def test_a_run_on_new_sealed_inputs_needs_new_run_and_moves_nothing_without_it(tmp_path):
+    """A decided run of other inputs is never moved aside (nor new sealed episodes played)
+    unless asked: a script or a habit that runs make confirm after retraining gets one
+    line naming what changed."""
+    from conftest import assert_user_error_here
+
+    from auvctl.errors import UserError
+    from auvctl.evaluation.confirm import _move_aside
+
+    out = tmp_path / "confirm"
+    _decided_run(out, 5)
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    said = "changed since, which seals new episodes: rerun with --new-run"
+    assert_user_error_here(["confirm", "--out", str(out), "--workers", "1"], tmp_path, said)
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    inputs = {"seed": 6, "weights_digest": "w" * 64, "code_fingerprint": "c0",
+              "protocol_digest": "p1"}  # fmt: skip
+    with pytest.raises(UserError, match="the protocol changed since"):
+        _move_aside(out, inputs, True, False)
+    assert _move_aside(out, inputs, True, True) == "before/5" and folder_seed_is_none(out)
+
+
+def folder_seed_is_none(out: Path) -> bool:
+    from auvctl.evaluation.confirm_archive import folder_seed
+
+    return folder_seed(out) is None
