@@ -149,45 +149,82 @@ def headline_markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> st
     return "\n".join(out) + "\n"
 
 
-def shield_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
-    """Every learned method alone and under the safety layer (``METHOD+shield``) on the
-    same episodes (``results/shield``'s episodes): Avoid %, mean total rudder variation
-    over the successful runs (deg) and the share of steps the fallback flew, per scenario
-    (static / low-speed / high-speed)."""
+def _share(r: dict[str, Any], where: str) -> float | None:
+    """The fallback's share of an episode's steps (``controller_stats``), or None."""
     import json
+    import math
 
-    def cells(method: str, key: str) -> str:
-        vals = []
+    from auvctl.errors import UserError
+
+    try:
+        stats = json.loads(r["controller_stats"] or "{}")
+        v = stats.get("shield_share") if isinstance(stats, dict) else float("nan")
+        v = None if v is None else float(v)
+    except (ValueError, TypeError):
+        v = float("nan")
+    if v is not None and not math.isfinite(v):
+        raise UserError(f"{where}: {r['method']} {r['scenario']} run {r.get('run')}: its "
+                        "controller_stats hold no share of steps; rerun make results")  # fmt: skip
+    return v
+
+
+def _shield_cells(rows: list[dict[str, Any]], key: str, where: str) -> str:
+    """static / low-speed / high-speed figures of one method's rows."""
+    vals = []
+    for s in SCENARIOS:
+        rs = [r for r in rows if r["scenario"] == s]
+        if key == "avoid":
+            vals.append(_int(100.0 * sum(bool(r["success"]) for r in rs) / len(rs)))
+        elif key == "rud":
+            ok = [float(r["rud_tv_deg"]) for r in rs if r["success"]]
+            vals.append(_int(sum(ok) / len(ok)) if ok else "-")
+        else:
+            sh = [x for x in (_share(r, where) for r in rs) if x is not None]
+            vals.append(f"{100.0 * sum(sh) / len(sh):.1f}" if sh else "-")
+    return " / ".join(vals)
+
+
+def shield_markdown(rows: list[dict[str, Any]], meta: dict[str, Any],
+                    where: str = "results/shield") -> str:  # fmt: skip
+    """Every learned method alone and under the safety layer (``METHOD+shield``) on the
+    same episodes (the rows of ``where``, a compare folder, and its ``run.json``): Avoid %,
+    mean total rudder variation over the successful runs (deg) and the share of steps the
+    fallback flew, per scenario (static / low-speed / high-speed), in the run's method
+    order.  A folder that lacks episodes of one of its methods, or holds no pair, is one
+    line."""
+    from auvctl.errors import UserError
+    from auvctl.evaluation.registry import SHIELD_SUFFIX
+
+    methods, runs = meta.get("methods"), meta.get("runs")
+    if not isinstance(methods, list) or type(runs) is not int:
+        raise UserError(f"{where}/run.json names no methods and runs; rerun make results")
+    by: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
+    for r in rows:
+        if r["method"] not in by:
+            raise UserError(f"{where}: a row of {r['method']}, which run.json does not name")
+        by[r["method"]].append(r)
+    for m in methods:
         for s in SCENARIOS:
-            rs = [r for r in rows if r["method"] == method and r["scenario"] == s]
-            if key == "avoid":
-                v = 100.0 * sum(bool(r["success"]) for r in rs) / len(rs) if rs else None
-            elif key == "rud":
-                ok = [float(r["rud_tv_deg"]) for r in rs if r["success"]]
-                v = sum(ok) / len(ok) if ok else None
-            else:
-                sh = [json.loads(r["controller_stats"] or "{}").get("shield_share") for r in rs]
-                sh = [float(x) for x in sh if x is not None]
-                v = 100.0 * sum(sh) / len(sh) if sh else None
-            vals.append(_int(v) if key != "share" else ("-" if v is None else f"{v:.1f}"))
-        return " / ".join(vals)
-
-    names = list(dict.fromkeys(r["method"] for r in rows))
-    pairs = [m for m in names if not m.endswith("+shield") and f"{m}+shield" in names]
+            n = sum(r["scenario"] == s for r in by[m])
+            if n != runs:
+                raise UserError(f"{where}: {m} has {n} of {runs} {s} episodes; rerun make results")
+    pairs = [m for m in methods if not m.endswith(SHIELD_SUFFIX) and m + SHIELD_SUFFIX in by]
+    if not pairs:
+        raise UserError(f"{where} holds no method with and without the layer; rerun make results")
     out = [
-        f"On the same {meta.get('runs', '?')} episodes per scenario (base seed "
-        f"{meta.get('base_seed', '?')}; `results/shield/`), static / low-speed / high-speed: "
-        "Avoid %, total rudder variation (deg, mean over the successful runs) and the share "
-        "of steps the fallback flew (%).",
+        f"On the same {runs} episodes per scenario (base seed {meta.get('base_seed', '?')}; "
+        f"`{where}/`), static / low-speed / high-speed: Avoid %, total rudder variation "
+        "(deg, mean over the successful runs) and the share of steps the fallback flew (%).",
         "",
         "| method | Avoid % alone | Avoid % under the layer | Rud deg alone | "
         "Rud deg under the layer | fallback's share of steps, % |",
         "|---|---|---|---|---|---|",
     ]
     for m in pairs:
-        sh = f"{m}+shield"
-        out.append(f"| {paper.LABELS.get(m, m)} | {cells(m, 'avoid')} | {cells(sh, 'avoid')} | "
-                   f"{cells(m, 'rud')} | {cells(sh, 'rud')} | {cells(sh, 'share')} |")  # fmt: skip
+        a, b = by[m], by[m + SHIELD_SUFFIX]
+        cells = [_shield_cells(x, k, where) for k in ("avoid", "rud") for x in (a, b)]
+        out.append(f"| {paper.LABELS.get(m, m)} | " + " | ".join(cells)
+                   + f" | {_shield_cells(b, 'share', where)} |")  # fmt: skip
     return "\n".join(out) + "\n"
 
 

@@ -285,6 +285,7 @@ def run_report_cli(args: argparse.Namespace) -> int:
             import plotly  # noqa: F401
         except ImportError:
             raise UserError("--html needs plotly: pip install 'auvctl[html]'") from None
+    shield = _shield_block(folder) if args.readme else None  # checked before any write
     res = write_report(folder)
     print(f"report: regenerated tables and figures in {folder}")
     if args.html:
@@ -310,15 +311,24 @@ def run_report_cli(args: argparse.Namespace) -> int:
             except ValueError:
                 raise UserError(f"{bench} is not a bench file (auvctl bench all --out)") from None
             blocks["bench"] = bench_markdown(data)
-        shield = folder / "shield"
-        if (shield / "episodes.csv").exists():
-            from auvctl.evaluation.blocks import shield_markdown
-            from auvctl.evaluation.report import load_episodes
-
-            rows = load_episodes(shield)
-            blocks["shield"] = shield_markdown(rows, read_run_json(shield / "run.json"))
+        if shield is not None:
+            blocks["shield"] = shield
         write_targets(texts, blocks, "report")
     return 0
+
+
+def _shield_block(folder: Path) -> str | None:
+    """The shield block from ``folder/shield`` (every learned method alone and under the
+    safety layer), or None without that folder."""
+    shield = folder / "shield"
+    if not (shield / "episodes.csv").exists():
+        return None
+    from auvctl.evaluation.blocks import shield_markdown
+    from auvctl.evaluation.episodes import read_run_json
+    from auvctl.evaluation.report import load_episodes
+
+    where = shield.as_posix()
+    return shield_markdown(load_episodes(shield), read_run_json(shield / "run.json"), where)
 
 
 def register_robustness(sp: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:

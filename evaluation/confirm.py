@@ -32,11 +32,11 @@ from typing import Any
 from auvctl.errors import UserError
 from auvctl.evaluation.protocol import Protocol
 
-SHIELD = "+shield"
-
 
 def policies(method: str, models: Path) -> list[str]:
     """Registry names of ``method``'s training-seed policies (``hdao-seed3+shield``)."""
+    from auvctl.evaluation.registry import SHIELD_SUFFIX as SHIELD
+
     base = method.removesuffix(SHIELD)
     suffix = SHIELD if method.endswith(SHIELD) else ""
     seeds = sorted(int(p.name[4:]) for p in (models / base / "seeds").glob("seed*")
@@ -46,6 +46,8 @@ def policies(method: str, models: Path) -> list[str]:
 
 def plan_methods(p: Protocol, models: Path) -> dict[str, list[str]]:
     """Method -> the policies it enters with (refused below the protocol's seed count)."""
+    from auvctl.evaluation.registry import SHIELD_SUFFIX as SHIELD
+
     out: dict[str, list[str]] = {}
     for m in p.seeded:
         pols = policies(m, models)
@@ -267,7 +269,8 @@ def _move_aside(out: Path, inputs: dict[str, Any], committed_protocol: bool,
     from auvctl.evaluation.confirm_archive import folder_seed, move_aside, pending_move
 
     seed = inputs["seed"]
-    old = folder_seed(out) or pending_move(out)
+    old = folder_seed(out)
+    old = pending_move(out) if old is None else old
     if old is None or old == seed:
         return None
     if not committed_protocol:
@@ -291,6 +294,8 @@ def _changed(out: Path, inputs: dict[str, Any]) -> str:
     try:
         made = json.loads((out / "confirm.json").read_text())
     except (OSError, ValueError):
+        return "sealed inputs"
+    if not isinstance(made, dict):
         return "sealed inputs"
     names = {"weights_digest": "weights", "code_fingerprint": "code",
              "protocol_digest": "protocol"}  # fmt: skip
@@ -385,6 +390,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     plan_methods(p, models)  # every policy there, before anything is moved or played
     moved = _move_aside(out, inputs, path.resolve() == PROTOCOL_FILE.resolve(), args.new_run)
+    prev = previous_run(out)  # checked before any sealed episode, used by the README blocks
     t0 = time.time()
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     record_start({**inputs, "out": out, "date": now, "episodes": p.episodes, "why": args.why,
@@ -408,7 +414,6 @@ def run(args: argparse.Namespace) -> int:
     head = headline(plan, rows["nominal"])
     meta |= {"headline": head, "verdicts": {h.id: w for h, w, _ in claim_rows(p, comps)},
              "exploratory": exploratory_verdicts(out.parent)}  # fmt: skip
-    prev = previous_run(out)
     write_outputs(out, p, comps, sec, meta, head, prev)
     blocks = {"confirm": readme_markdown(p, comps, meta, out, prev),
               "confirm-headline": readme_headline_markdown(

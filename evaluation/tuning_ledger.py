@@ -164,16 +164,23 @@ def write_ledger(storage: str, out: Path) -> None:
     studies = _studies(storage)
     if not studies:
         raise UserError(f"{storage} holds no study; run auvctl tune METHOD first")
-    out.mkdir(parents=True, exist_ok=True)
     rows, budget, best, imp = [], [], {}, []
     for method, study in studies.items():
-        r = trial_rows(method, study)
+        try:
+            r = trial_rows(method, study)
+            declared = study.user_attrs.get("budget") or {}  # older studies: on resume
+            budget.append(budget_row(method, r, declared.get("steps", "")))
+            best[method] = best_settings(method, study)
+            imp += [{"method": method, "param": k, "importance": round(v, 4)}
+                    for k, v in importances(study).items()]  # fmt: skip
+        except (KeyError, ValueError, TypeError, AttributeError) as exc:
+            what = f"{type(exc).__name__}: {exc}"
+            raise UserError(
+                f"{storage}: the study {method!r} is not one auvctl tune wrote ({what}); "
+                "give its own --storage"
+            ) from None
         rows += r
-        declared = study.user_attrs.get("budget") or {}  # older studies: written on resume
-        budget.append(budget_row(method, r, declared.get("steps", "")))
-        best[method] = best_settings(method, study)
-        imp += [{"method": method, "param": k, "importance": round(v, 4)}
-                for k, v in importances(study).items()]  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
     _csv(out / "trials.csv", TRIAL_COLUMNS, rows)
     _csv(out / "budget.csv", tuple(budget[0]), budget)
     _csv(out / "importances.csv", ("method", "param", "importance"), imp)

@@ -96,10 +96,24 @@ def test_the_safety_layer_table_is_every_learned_method_alone_and_under_it():
              "controller_stats": '{"shield_share": 0.05}' if "+" in m else ""}
             for m in ("x", "x+shield") for s in ("static", "low-speed", "high-speed")
             for ok in (m == "x+shield", True)]  # fmt: skip
-    row = shield_markdown(fake, {}).splitlines()[-1]
+    meta = {"methods": ["x", "x+shield"], "runs": 2}
+    row = shield_markdown(fake, meta).splitlines()[-1]
     want_row = ["x", "50 / 50 / 50", "100 / 100 / 100", "110 / 110 / 110", "110 / 110 / 110",
                 "5.0 / 5.0 / 5.0"]  # fmt: skip
     assert row == "| " + " | ".join(want_row) + " |"
+    from auvctl.errors import UserError
+
+    bad = [
+        (fake[1:], "has 1 of 2 static episodes"),  # a row missing
+        ([*fake, {**fake[0], "method": "y"}], "which run.json does not name"),
+        ([r for r in fake if r["method"] == "x"], "has 0 of 2"),
+        ([{**r, "controller_stats": "[1]"} for r in fake], "hold no share"),
+    ]
+    for rows, said in bad:
+        with pytest.raises(UserError, match=said):
+            shield_markdown(rows, meta)
+    with pytest.raises(UserError, match="no method with and without"):
+        shield_markdown(fake[:6], {"methods": ["x"], "runs": 2})
 
 
 def test_update_blocks_replaces_only_what_is_marked():

@@ -485,3 +485,43 @@ def folder_seed_is_none(out: Path) -> bool:
     from auvctl.evaluation.confirm_archive import folder_seed
 
     return folder_seed(out) is None
+
+
+def test_odd_confirm_folders_are_one_line_and_nothing_moves(tmp_path):
+    """Links among a run's files, a staging folder or before/ that is a file, a seed that
+    is no integer, a confirm.json that is no run's, a moved run the README cannot read:
+    each is refused before anything is written or moved."""
+    from auvctl.errors import UserError
+    from auvctl.evaluation.confirm_archive import move_aside, previous_run
+
+    def case(name: str, spoil, said: str, call=lambda out: move_aside(out, 6, print)) -> None:
+        out = tmp_path / name
+        _decided_run(out, 5)
+        spoil(out)
+        files = {p: (p.read_bytes() if p.is_file() else None) for p in sorted(out.rglob("*"))}
+        with pytest.raises(UserError, match=said):
+            call(out)
+        assert files == {p: (p.read_bytes() if p.is_file() else None)
+                         for p in sorted(out.rglob("*"))}, name  # fmt: skip
+
+    def link_nominal(out: Path) -> None:
+        (out / "nominal").rename(out / "elsewhere")
+        (out / "nominal").symlink_to("elsewhere")
+
+    def write(rel: str, text: str):
+        def spoil(out: Path) -> None:
+            (out / rel).parent.mkdir(parents=True, exist_ok=True)
+            (out / rel).write_text(text)
+
+        return spoil
+
+    case("link", link_nominal, "is a link")
+    case("partial", write("before/.5.partial", "x"), "is not a folder")
+    case("before", write("before", "x"), "is not a folder")
+    case("seed", write("nominal/run.json", '{"base_seed": 5.9}'), "no integer 'base_seed'")
+    case("list", write("confirm.json", "[1]"), "not a decided run's")
+    good = json.dumps({"seed": 4, "date": 7, "code_fingerprint": "c", "weights_digest": "w"})
+    case("prev", write("before/4/confirm.json", good), "date, seed", previous_run)
+    nan = {"seed": 4, "date": "d", "code_fingerprint": "c", "weights_digest": "w",
+           "headline": [{"method": "m", "scenario": "s", "avoid_pct": "NaN"}]}  # fmt: skip
+    case("nan", write("before/4/confirm.json", json.dumps(nan)), "headline", previous_run)

@@ -205,3 +205,17 @@ def test_a_setting_tried_again_counts_once(tmp_path):
     for lr in (3e-4, 3e-4, 5e-4):
         study.add_trial(optuna.trial.create_trial(params={"lr": lr}, distributions=dist, value=1))
     assert counted(study, s) == 2
+
+
+def test_a_ledger_of_a_foreign_study_is_one_line_and_writes_nothing(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from auvctl.errors import UserError
+    from auvctl.evaluation.tuning_ledger import write_ledger
+
+    storage = tmp_path / "s.db"
+    optuna.create_study(storage=f"sqlite:///{storage}", study_name="zzz").optimize(
+        lambda t: t.suggest_float("x", 0, 1), n_trials=1
+    )
+    with pytest.raises(UserError, match="'zzz' is not one auvctl tune wrote"):
+        write_ledger(str(storage), tmp_path / "ledger")
+    assert not (tmp_path / "ledger").exists()
