@@ -216,6 +216,11 @@ def _seed_study(study: Any, settings: TuneSettings, family: str) -> None:
             study.enqueue_trial(entry["params"], user_attrs={"source": f"history: {entry['name']}"})
 
 
+def setting_key(params: dict[str, Any]) -> str:
+    """A trial's setting as one string: two trials with the same key tried one setting."""
+    return json.dumps(params, sort_keys=True)
+
+
 def counted(study: Any, settings: TuneSettings) -> int:
     """Trials that count against the budget: the distinct settings that finished or were
     pruned (a setting tried again counts once), plus the out-of-space hand-tuned history."""
@@ -224,7 +229,7 @@ def counted(study: Any, settings: TuneSettings) -> int:
     from auvctl.evaluation.tuning_history import out_of_space_history
 
     done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED))
-    distinct = {json.dumps(t.params, sort_keys=True) for t in done}
+    distinct = {setting_key(t.params) for t in done}
     extra = len(out_of_space_history(study.study_name)) if settings.history else 0
     return len(distinct) + extra
 
@@ -352,13 +357,17 @@ def work_loop(s: TuneSettings, log: Callable[[str], None] = print, loop: int = 0
     """Round-robin over the methods until each has ``s.trials`` counted trials; returns the
     trials this loop (number ``loop`` of ``--workers``) ran."""
     studies = {m: open_study(s, m, loop) for m in s.methods}
-    t0, ran = time.time(), 0
+    t0, ran, tries = time.time(), 0, {}
     while True:
         left = {m: s.trials - counted(st, s) for m, st in studies.items()}
         todo = [m for m in s.methods if left[m] > 0]
         if not todo:
             return ran
         method = min(todo, key=lambda m: (counted(studies[m], s), s.methods.index(m)))
+        tries[method] = tries.get(method, 0) + 1
+        if tries[method] > 3 * s.trials:  # a sampler that only proposes tried settings
+            raise UserError(f"tune: {method}'s sampler proposed {tries[method] - 1} trials here "
+                            "without reaching the budget; widen its search space")  # fmt: skip
         run_trial(studies[method], s, log)
         ran += 1
         remaining = sum(max(v, 0) for v in left.values()) - 1

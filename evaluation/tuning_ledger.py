@@ -20,7 +20,7 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
-from auvctl.evaluation.tune import PRUNE_FROM
+from auvctl.evaluation.tune import PRUNE_FROM, setting_key
 
 TRIAL_COLUMNS = ("method", "trial", "state", "source", "objective", "success", "rud_deg",
                  "time_s", "steps", "cpu_s", "evaluations", "code", "params")  # fmt: skip
@@ -52,7 +52,7 @@ def trial_rows(method: str, study: Any) -> list[dict[str, Any]]:
             "time_s": _r(a.get("time_s")), "steps": a.get("steps", ""),
             "cpu_s": a.get("cpu_s", ""), "evaluations": len(t.intermediate_values),
             "code": a.get("code", ""),
-            "params": json.dumps(t.params, sort_keys=True),
+            "params": setting_key(t.params),
         })  # fmt: skip
     if study.user_attrs.get("settings", {}).get("history", True):
         for e in out_of_space_history(method):
@@ -76,7 +76,7 @@ def budget_row(method: str, rows: list[dict[str, Any]], trial_steps: int | str) 
     steps are counted."""
     ran = [r for r in rows if r["state"] in ("complete", "pruned")]
     counted, seen = [], set()
-    for r in ran:  # a setting tried again (the same parameters) counts once
+    for r in ran:  # a setting tried again (the same setting_key) counts once
         if r["params"] not in seen:
             counted.append(r)
             seen.add(r["params"])
