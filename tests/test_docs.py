@@ -230,3 +230,15 @@ def test_figures_quoted_in_prose_are_of_the_committed_results():
     assert {"results.md", "robustness.md", "hdao.md"} <= set(marked)
     stale = sorted(k for k, v in marked.items() if v != want)
     assert not stale, f"{stale}: prose figures of other results than results/ ({want})"
+
+
+def test_figures_quoted_about_the_tuning_are_of_the_committed_ledger():
+    """docs/tuning.md quotes the studies (repeats, counts, best trials): its mark names the
+    ledger they were read from, the first 16 hex digits of results/tuning/trials.csv's
+    SHA-256, so a regenerated ledger with other trials calls for reading them again."""
+    import hashlib
+
+    want = hashlib.sha256((RESULTS / "tuning" / "trials.csv").read_bytes()).hexdigest()[:16]
+    got = re.search(r"<!-- prose figures of tuning (\w+) -->", (ROOT / "docs" / "tuning.md")
+                    .read_text())  # fmt: skip
+    assert got and got.group(1) == want, "docs/tuning.md: read its figures from the new ledger"
